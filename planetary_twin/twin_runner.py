@@ -1,0 +1,304 @@
+"""Inputs at time t -> advance the twin -> outputs at output ticks (no rclpy here).
+
+:class:`TwinRunner` is the one piece of logic shared by the ROS node (live or with
+sim time) and by the offline replay, so that both drive the twin the same way:
+
+* validated input samples are pushed with their time stamp (receive time on the
+  clock that drives the twin) and held in a bounded queue;
+* :meth:`TwinRunner.advance_to` advances the stepper to a time ``t``, applying each
+  queued sample at its own time (zero-order hold between samples), and returns the
+  instantaneous state at ``t`` plus, when a statistics window has closed, the window
+  statistics;
+* with a compute budget (live use) an interval that would take longer than the budget
+  to simulate is shortened: the runner skips ahead, simulates only the most recent
+  part, applies the skipped samples without simulating them and counts the skipped
+  model time as lag. Without a budget (offline replay) everything is simulated and the
+  result is deterministic.
+
+All times are integer nanoseconds on the driving clock; the model itself works in
+seconds.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+import math
+import time
+from typing import Any, Optional
+
+import numpy as np
+
+SPEED = 'speed'
+TORQUE = 'torque'
+_CHANNELS = (SPEED, TORQUE)
+
+
+@dataclass
+class WindowOutput:
+    """Statistics of one closed window.
+
+    Attributes
+    ----------
+    start_ns, end_ns : int
+        Window limits on the driving clock [ns].
+    stats : object
+        The stepper's window statistics (``Stepper.window_stats``): max_force,
+        max_dlr, planet_share, kgamma, contact_loss, ...
+    model_s, compute_s : float
+        Model time simulated and wall time spent simulating in the window [s].
+    lag_s : float
+        Model time skipped in the window because the model could not keep up [s].
+    """
+
+    start_ns: int
+    end_ns: int
+    stats: Any
+    model_s: float
+    compute_s: float
+    lag_s: float
+
+    @property
+    def rtf(self) -> float:
+        """Model seconds simulated per second of computation (inf if no cost)."""
+        return self.model_s / self.compute_s if self.compute_s > 0 else math.inf
+
+
+@dataclass
+class TickOutput:
+    """What the twin has to say at one output tick.
+
+    Attributes
+    ----------
+    stamp_ns : int
+        Model time of the values, on the driving clock [ns].
+    snapshot : object or None
+        Instantaneous state (``Stepper.snapshot``); None after a failure.
+    window : WindowOutput or None
+        Set when a statistics window closed at this tick.
+    failure : str
+        Non-empty when the stepper failed (non-finite state) and was reset at this tick.
+    """
+
+    stamp_ns: int
+    snapshot: Any
+    window: Optional[WindowOutput] = None
+    failure: str = ''
+
+
+@dataclass
+class RunnerCounters:
+    """Work and trouble counters of a :class:`TwinRunner` since it was created."""
+
+    model_s: float = 0.0
+    compute_s: float = 0.0
+    lag_s: float = 0.0
+    skips: int = 0
+    failures: int = 0
+    restarts: int = 0
+    late_samples: int = 0
+    collapsed_samples: int = 0
+    ticks: int = 0
+    windows: int = 0
+
+
+class TwinRunner:
+    """Drive a twin stepper from timed input samples.
+
+    Parameters
+    ----------
+    stepper : planetary_twin.stepper.Stepper
+        The twin; only ``advance``, ``reset``, ``snapshot``, ``window_stats`` and
+        ``status`` / ``message`` are used.
+    window_s : float
+        Length of the statistics windows [s].
+    max_queue : int
+        Largest number of queued samples; beyond it the oldest sample is applied
+        at once without simulating up to its time (counted as collapsed).
+    clock : callable
+        Wall clock used to measure the cost of the model (default time.perf_counter).
+    """
+
+    def __init__(self, stepper: Any, window_s: float = 1.0, max_queue: int = 10000,
+                 clock=time.perf_counter) -> None:
+        if not window_s > 0:
+            raise ValueError(f'window_s must be > 0, got {window_s}')
+        self.stepper = stepper
+        self.window_ns = int(round(window_s * 1e9))
+        self.max_queue = int(max_queue)
+        self._clock = clock
+        self.counters = RunnerCounters()
+        self._queue: deque = deque()
+        self._cost = 0.0          # wall seconds per model second (moving average)
+        self.restart()
+        self.counters.restarts = 0
+
+    # -- state -------------------------------------------------------------------------
+    @property
+    def started(self) -> bool:
+        """True once both inputs are known and the twin advances."""
+        return self._t_ns is not None
+
+    @property
+    def t_ns(self) -> Optional[int]:
+        """Time the twin has been advanced to [ns], or None before the start."""
+        return self._t_ns
+
+    @property
+    def current_inputs(self) -> dict:
+        """The inputs held now: ``{"speed": rad/s or None, "torque": N·m or None}``."""
+        return dict(self._value)
+
+    def set_window(self, window_s: float) -> None:
+        """Change the statistics window length; takes effect from the next window."""
+        if not window_s > 0:
+            raise ValueError(f'window_s must be > 0, got {window_s}')
+        self.window_ns = int(round(window_s * 1e9))
+
+    def restart(self) -> None:
+        """Forget inputs and state and reset the stepper (e.g. after a time jump back)."""
+        self.stepper.reset()
+        self._queue.clear()
+        self._value = {SPEED: None, TORQUE: None}
+        self._t_ns: Optional[int] = None
+        self._last_push_ns: Optional[int] = None
+        self._start_window(None)
+        self.counters.restarts += 1
+
+    def _start_window(self, t_ns: Optional[int]) -> None:
+        self._win_start_ns = t_ns
+        self._win_model_s = 0.0
+        self._win_compute_s = 0.0
+        self._win_lag_s = 0.0
+        if t_ns is not None:
+            self.stepper.window_stats(reset=True)
+
+    # -- inputs ------------------------------------------------------------------------
+    def push(self, channel: str, t_ns: int, value: float) -> None:
+        """Queue one validated sample.
+
+        Parameters
+        ----------
+        channel : {"speed", "torque"}
+            Which input: sun speed [rad/s] or input torque [N·m].
+        t_ns : int
+            Time of the sample on the driving clock [ns].
+        value : float
+            The value, already validated (finite, in range).
+        """
+        if channel not in _CHANNELS:
+            raise ValueError(f'unknown channel {channel!r}')
+        t_ns = int(t_ns)
+        if self._t_ns is not None and t_ns < self._t_ns:
+            self.counters.late_samples += 1
+            t_ns = self._t_ns
+        if self._last_push_ns is not None and t_ns < self._last_push_ns:
+            t_ns = self._last_push_ns          # keep the queue in time order
+        self._last_push_ns = t_ns
+        if len(self._queue) >= self.max_queue:
+            _, old_channel, old_value = self._queue.popleft()
+            self._value[old_channel] = old_value
+            self.counters.collapsed_samples += 1
+        self._queue.append((t_ns, channel, float(value)))
+
+    # -- stepping ----------------------------------------------------------------------
+    def advance_to(self, t_ns: int, budget_s: Optional[float] = None) -> Optional[TickOutput]:
+        """Advance the twin to ``t_ns`` and return its outputs there.
+
+        Parameters
+        ----------
+        t_ns : int
+            Target time on the driving clock [ns].
+        budget_s : float, optional
+            Largest wall time to spend [s]. When simulating the whole interval would
+            take longer (estimated from the measured cost of the model), the runner
+            skips ahead and counts the skipped model time as lag. None: simulate all.
+
+        Returns
+        -------
+        TickOutput or None
+            None while the twin waits for its first speed and torque, or when
+            ``t_ns`` is not later than the time already reached.
+        """
+        t_ns = int(t_ns)
+        if self._t_ns is None:
+            self._consume_until_start(t_ns)
+            if self._t_ns is None:
+                return None
+        if t_ns <= self._t_ns:
+            return None
+        if budget_s is not None:
+            self._skip_if_needed(t_ns, budget_s)
+        while self._queue and self._queue[0][0] <= t_ns:
+            s_ns, channel, value = self._queue.popleft()
+            if s_ns > self._t_ns and not self._simulate(s_ns):
+                return self._fail(t_ns)
+            self._value[channel] = value
+        if t_ns > self._t_ns and not self._simulate(t_ns):
+            return self._fail(t_ns)
+        snap = self.stepper.snapshot()
+        if not _finite(snap.force, snap.deflection, snap.deflection_rate):
+            return self._fail(t_ns, 'non-finite snapshot')
+        self.counters.ticks += 1
+        return TickOutput(t_ns, snap, self._close_window_if_due(t_ns))
+
+    def _consume_until_start(self, t_ns: int) -> None:
+        while self._queue and self._queue[0][0] <= t_ns:
+            s_ns, channel, value = self._queue.popleft()
+            self._value[channel] = value
+            if all(v is not None for v in self._value.values()):
+                self._t_ns = s_ns
+                self._start_window(s_ns)
+                return
+
+    def _skip_if_needed(self, t_ns: int, budget_s: float) -> None:
+        interval_s = (t_ns - self._t_ns) * 1e-9
+        if self._cost <= 0.0 or interval_s * self._cost <= budget_s:
+            return
+        keep_ns = max(int(budget_s / self._cost * 1e9), 0)
+        skip_to = t_ns - keep_ns
+        while self._queue and self._queue[0][0] <= skip_to:
+            _, channel, value = self._queue.popleft()
+            self._value[channel] = value
+        lag_s = (skip_to - self._t_ns) * 1e-9
+        self._t_ns = skip_to
+        self.counters.lag_s += lag_s
+        self.counters.skips += 1
+        self._win_lag_s += lag_s
+
+    def _simulate(self, to_ns: int) -> bool:
+        interval_s = (to_ns - self._t_ns) * 1e-9
+        t0 = self._clock()
+        self.stepper.advance(interval_s, self._value[SPEED], self._value[TORQUE])
+        spent = self._clock() - t0
+        self._t_ns = to_ns
+        self.counters.model_s += interval_s
+        self.counters.compute_s += spent
+        self._win_model_s += interval_s
+        self._win_compute_s += spent
+        if interval_s > 1e-4:
+            cost = spent / interval_s
+            self._cost = cost if self._cost == 0.0 else 0.7 * self._cost + 0.3 * cost
+        return self.stepper.status != 'failed'
+
+    def _fail(self, t_ns: int, message: str = '') -> TickOutput:
+        message = message or getattr(self.stepper, 'message', '') or 'stepper failed'
+        self.counters.failures += 1
+        self.stepper.reset()
+        self._t_ns = max(t_ns, self._t_ns)
+        self._start_window(self._t_ns)
+        return TickOutput(self._t_ns, None, None, message)
+
+    def _close_window_if_due(self, t_ns: int) -> Optional[WindowOutput]:
+        if t_ns - self._win_start_ns < self.window_ns:
+            return None
+        out = WindowOutput(self._win_start_ns, t_ns, self.stepper.window_stats(reset=True),
+                           self._win_model_s, self._win_compute_s, self._win_lag_s)
+        self.counters.windows += 1
+        self._win_start_ns = t_ns
+        self._win_model_s = self._win_compute_s = self._win_lag_s = 0.0
+        return out
+
+
+def _finite(*arrays) -> bool:
+    return all(bool(np.all(np.isfinite(a))) for a in arrays)
