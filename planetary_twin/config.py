@@ -1,0 +1,497 @@
+"""Gearbox configuration: YAML -> one validated, typed description in SI units.
+
+Every check of a configuration lives here. A bad file is refused with a
+:class:`ConfigError` that names the offending key and says what to do.
+Unit conversions happen here and only here: a key says its unit
+(``module_mm``, ``helix_angle_deg``, ``error_um``); everything returned is SI.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+__all__ = [
+    "ConfigError", "GearData", "BodyOverride", "Support", "GearboxConfig",
+    "load_config", "parse_config", "default_config_path", "bundled_config_path",
+    "bundled_configs",
+]
+
+BODIES = ("carrier", "ring", "sun", "planet")
+CENTRAL = ("carrier", "ring", "sun")
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing, unknown or invalid.
+
+    Attributes
+    ----------
+    key : str
+        Dotted path of the offending key, e.g. ``gears.sun.teeth``.
+    reason : str
+        What is wrong and how to fix it.
+    """
+
+    def __init__(self, key: str, reason: str):
+        self.key = key
+        self.reason = reason
+        super().__init__(f"{key}: {reason}")
+
+
+def bundled_configs() -> dict[str, Path]:
+    """Return the bundled gearbox configs by name (``case1``, ``case2``, ``default``)."""
+    base = resources.files("planetary_twin") / "data"
+    return {p.name[:-5]: Path(str(p)) for p in base.iterdir() if p.name.endswith(".yaml")}
+
+
+def bundled_config_path(name: str) -> Path:
+    """Path of a bundled config by name, e.g. ``bundled_config_path("case1")``."""
+    configs = bundled_configs()
+    if name not in configs:
+        raise ConfigError("config", f"no bundled config {name!r}; choose one of "
+                          f"{sorted(configs)} or give a path to a YAML file")
+    return configs[name]
+
+
+def default_config_path() -> Path:
+    """Path of the package's default gearbox (Table 1 case 2, 200 µm error on planet 1)."""
+    return bundled_config_path("default")
+
+
+# --------------------------------------------------------------------------- types
+@dataclass(frozen=True)
+class GearData:
+    """Tooth geometry of the three gears (SI). Absent for a purely lumped model."""
+
+    teeth_sun: int
+    teeth_planet: int
+    teeth_ring: int
+    normal_module: float
+    normal_pressure_angle: float
+    helix_angle: float
+    face_width: float
+    centre_distance: float | None
+    profile_shift_sun: float
+    profile_shift_planet: float
+    profile_shift_ring: float
+    tip_diameter_sun: float | None
+    tip_diameter_planet: float | None
+    tip_diameter_ring: float | None
+
+
+@dataclass(frozen=True)
+class BodyOverride:
+    """Explicit lumped values of one body; ``None`` means derive from the geometry."""
+
+    mass: float | None = None
+    inertia: float | None = None            # kg m^2
+    equivalent_mass: float | None = None    # I / r^2 [kg], r = base radius (carrier: R_C)
+    base_radius: float | None = None        # m (carrier: radius of the planet centres)
+
+
+@dataclass(frozen=True)
+class Support:
+    """Support stiffness of a central member to the ground (or of the planet pins)."""
+
+    x: float
+    y: float
+    theta: float | None = None          # N m / rad
+    theta_equivalent: float | None = None  # N / m at the base radius (u = r theta)
+
+
+@dataclass(frozen=True)
+class GearboxConfig:
+    """A validated gearbox description, SI units throughout."""
+
+    name: str
+    description: str
+    gears: GearData | None
+    n_planets: int
+    planet_angles: tuple[float, ...] | None     # rad, None = equally spaced
+    error_radial: tuple[float, ...]             # m, one per planet
+    error_tangential: tuple[float, ...]         # m, one per planet
+    reaction_member: str                        # "ring" or "carrier"
+    density: float
+    planet_bore_ratio: float
+    ring_rim_thickness: float | None
+    carrier_thickness: float | None
+    bodies: Mapping[str, BodyOverride]
+    supports: Mapping[str, Support]
+    pin_stiffness: float
+    mesh_stiffness_per_width: float | None      # N/m per m of face width
+    mesh_stiffness_sun: float | None            # N/m, mean
+    mesh_stiffness_ring: float | None
+    pressure_angle_sun: float | None            # rad, transverse operating (override)
+    pressure_angle_ring: float | None
+    damping_ratio: float
+    damping_mass: float | None                  # Rayleigh a [1/s]
+    damping_stiffness: float | None             # Rayleigh b [s]
+    source: str = ""
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------- schema
+# key -> (kind, required). Kinds: "int", "float", "str", "list", "map:<schema name>".
+_SCHEMAS: dict[str, dict[str, tuple[str, bool]]] = {
+    "root": {
+        "name": ("str", True), "description": ("str", False),
+        "gears": ("map:gears", False), "planets": ("map:planets", True),
+        "reaction_member": ("str", False), "material": ("map:material", False),
+        "bodies": ("map:bodies", False), "supports": ("map:supports", False),
+        "mesh": ("map:mesh", False), "damping": ("map:damping", False),
+    },
+    "gears": {
+        "sun": ("map:gear", True), "planet": ("map:gear", True), "ring": ("map:gear", True),
+        "normal_module_mm": ("float", True), "normal_pressure_angle_deg": ("float", True),
+        "helix_angle_deg": ("float", False), "face_width_mm": ("float", True),
+        "centre_distance_mm": ("float", False),
+    },
+    "gear": {
+        "teeth": ("int", True), "profile_shift": ("float", False),
+        "tip_diameter_mm": ("float", False),
+    },
+    "planets": {
+        "count": ("int", True), "angles_deg": ("list", False), "errors": ("list", False),
+    },
+    "error": {
+        "planet": ("int", True), "radial_um": ("float", False),
+        "tangential_um": ("float", False),
+    },
+    "material": {
+        "density_kg_m3": ("float", False), "planet_bore_ratio": ("float", False),
+        "ring_rim_thickness_mm": ("float", False), "carrier_thickness_mm": ("float", False),
+    },
+    "bodies": {b: ("map:body", False) for b in BODIES},
+    "body": {
+        "mass_kg": ("float", False), "inertia_kg_m2": ("float", False),
+        "equivalent_mass_kg": ("float", False), "base_radius_mm": ("float", False),
+    },
+    "supports": {
+        "sun": ("map:support", False), "ring": ("map:support", False),
+        "carrier": ("map:support", False), "planet_pin_n_per_m": ("float", False),
+    },
+    "support": {
+        "x_n_per_m": ("float", True), "y_n_per_m": ("float", True),
+        "theta_nm_per_rad": ("float", False), "theta_n_per_m": ("float", False),
+    },
+    "mesh": {
+        "stiffness_per_width_n_per_mm_um": ("float", False),
+        "sun_stiffness_n_per_m": ("float", False), "ring_stiffness_n_per_m": ("float", False),
+        "sun_pressure_angle_deg": ("float", False), "ring_pressure_angle_deg": ("float", False),
+    },
+    "damping": {
+        "ratio": ("float", False), "rayleigh_mass_per_s": ("float", False),
+        "rayleigh_stiffness_s": ("float", False),
+    },
+}
+
+_DEFAULT_SUPPORTS = {
+    # Stiff bearings, a torsionally free sun (it is driven by the input torque),
+    # a stiff reaction member; the output member's torsion is its output shaft.
+    "sun": Support(1e8, 1e8, 0.0),
+    "ring": Support(1e9, 1e9, None, 1e9),
+    "carrier": Support(1e8, 1e8, None, 1e8),
+}
+
+
+def _check(data: Any, schema: str, path: str) -> dict[str, Any]:
+    """Check a mapping against a schema: unknown keys, missing keys, types."""
+    where = path or "<top level>"
+    if not isinstance(data, dict):
+        raise ConfigError(where, f"expected a mapping, got {type(data).__name__}")
+    spec = _SCHEMAS[schema]
+    for key in data:
+        if key not in spec:
+            close = [k for k in spec if k.split("_")[0] == str(key).split("_")[0]]
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(_join(path, key), f"unknown key{hint} (allowed: "
+                              f"{', '.join(sorted(spec))})")
+    for key, (kind, required) in spec.items():
+        full = _join(path, key)
+        if key not in data or data[key] is None:
+            if required:
+                raise ConfigError(full, "missing; this key is required")
+            continue
+        value = data[key]
+        if kind == "int":
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ConfigError(full, f"expected an integer, got {value!r}")
+        elif kind == "float":
+            if isinstance(value, str):
+                # YAML 1.1 (PyYAML) reads 1e8 or 1.0e6 without a sign as a string
+                try:
+                    value = data[key] = float(value)
+                except ValueError:
+                    raise ConfigError(full, f"expected a number, got {value!r}") from None
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(full, f"expected a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ConfigError(full, f"must be finite, got {value!r}")
+        elif kind == "str":
+            if not isinstance(value, str):
+                raise ConfigError(full, f"expected a string, got {value!r}")
+        elif kind == "list":
+            if not isinstance(value, list):
+                raise ConfigError(full, f"expected a list, got {value!r}")
+        elif kind.startswith("map:"):
+            _check(value, kind[4:], full)
+    return data
+
+
+def _join(path: str, key: Any) -> str:
+    return f"{path}.{key}" if path else str(key)
+
+
+def _positive(value: float, key: str, allow_zero: bool = False) -> float:
+    if value < 0 or (value == 0 and not allow_zero):
+        need = "non-negative" if allow_zero else "positive"
+        raise ConfigError(key, f"must be {need}, got {value!r}")
+    return float(value)
+
+
+def _opt(d: Mapping[str, Any], key: str, path: str, scale: float = 1.0,
+         allow_zero: bool = False) -> float | None:
+    if d.get(key) is None:
+        return None
+    return _positive(d[key], _join(path, key), allow_zero) * scale
+
+
+# ---------------------------------------------------------------------- parsing
+def load_config(path: str | Path) -> GearboxConfig:
+    """Load and validate a gearbox YAML file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A YAML file, or the name of a bundled config (``default``, ``case1``, ``case2``).
+
+    Returns
+    -------
+    GearboxConfig
+        The validated description, SI units.
+
+    Raises
+    ------
+    ConfigError
+        With the offending key and the reason.
+    """
+    p = Path(path)
+    if not p.exists() and str(path) in bundled_configs():
+        p = bundled_config_path(str(path))
+    if not p.is_file():
+        raise ConfigError("config", f"file {str(path)!r} not found; give a YAML file or one "
+                          f"of the bundled names {sorted(bundled_configs())}")
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except yaml.YAMLError as exc:
+        raise ConfigError("config", f"{p} is not valid YAML: {exc}") from None
+    return parse_config(data, source=str(p))
+
+
+def parse_config(data: Any, source: str = "") -> GearboxConfig:
+    """Validate an already-parsed YAML mapping; see :func:`load_config`."""
+    _check(data, "root", "")
+    gears = _parse_gears(data.get("gears"))
+    pl = data["planets"]
+    n = pl["count"]
+    if not 1 <= n <= 32:
+        raise ConfigError("planets.count", f"must be between 1 and 32, got {n}")
+    angles = _parse_angles(pl.get("angles_deg"), n, gears)
+    ex, ey = _parse_errors(pl.get("errors") or [], n, gears)
+
+    reaction = data.get("reaction_member", "ring")
+    if reaction not in ("ring", "carrier"):
+        raise ConfigError("reaction_member", f"must be 'ring' (fixed ring, rotating carrier) "
+                          f"or 'carrier' (fixed carrier, rotating ring), got {reaction!r}")
+
+    mat = data.get("material") or {}
+    density = _opt(mat, "density_kg_m3", "material") or 7850.0
+    bore = mat.get("planet_bore_ratio", 0.35)
+    if not 0 <= bore < 1:
+        raise ConfigError("material.planet_bore_ratio", f"must be in [0, 1), got {bore!r}")
+
+    bodies = {}
+    for b in BODIES:
+        bd = (data.get("bodies") or {}).get(b) or {}
+        path = f"bodies.{b}"
+        if bd.get("inertia_kg_m2") is not None and bd.get("equivalent_mass_kg") is not None:
+            raise ConfigError(f"{path}.equivalent_mass_kg",
+                              "give either inertia_kg_m2 or equivalent_mass_kg, not both")
+        bodies[b] = BodyOverride(
+            mass=_opt(bd, "mass_kg", path), inertia=_opt(bd, "inertia_kg_m2", path),
+            equivalent_mass=_opt(bd, "equivalent_mass_kg", path),
+            base_radius=_opt(bd, "base_radius_mm", path, 1e-3))
+
+    sup = data.get("supports") or {}
+    supports = {}
+    for b in CENTRAL:
+        s = sup.get(b)
+        if s is None:
+            supports[b] = _DEFAULT_SUPPORTS[b]
+            continue
+        path = f"supports.{b}"
+        if s.get("theta_nm_per_rad") is not None and s.get("theta_n_per_m") is not None:
+            raise ConfigError(f"{path}.theta_n_per_m",
+                              "give either theta_nm_per_rad or theta_n_per_m, not both")
+        th = _opt(s, "theta_nm_per_rad", path, allow_zero=True)
+        th_eq = _opt(s, "theta_n_per_m", path, allow_zero=True)
+        if th is None and th_eq is None:
+            th = 0.0
+        supports[b] = Support(_positive(s["x_n_per_m"], f"{path}.x_n_per_m", True),
+                              _positive(s["y_n_per_m"], f"{path}.y_n_per_m", True), th, th_eq)
+    pin = _opt(sup, "planet_pin_n_per_m", "supports") or 1e8
+
+    mesh = data.get("mesh") or {}
+    kw = _opt(mesh, "stiffness_per_width_n_per_mm_um", "mesh", 1e9)
+    ks = _opt(mesh, "sun_stiffness_n_per_m", "mesh")
+    kr = _opt(mesh, "ring_stiffness_n_per_m", "mesh")
+    if kw is None and (ks is None or kr is None):
+        if gears is None:
+            raise ConfigError("mesh", "a lumped model (no gears) needs sun_stiffness_n_per_m "
+                              "and ring_stiffness_n_per_m")
+        kw = 20e9  # ISO 6336 c_gamma, 20 N/(mm um)
+    pa_s = _opt(mesh, "sun_pressure_angle_deg", "mesh", math.pi / 180)
+    pa_r = _opt(mesh, "ring_pressure_angle_deg", "mesh", math.pi / 180)
+    for key, val in (("sun_pressure_angle_deg", pa_s), ("ring_pressure_angle_deg", pa_r)):
+        if val is not None and val >= math.pi / 2:
+            raise ConfigError(f"mesh.{key}", "must be below 90 degrees")
+
+    damp = data.get("damping") or {}
+    ratio = damp.get("ratio", 0.03)
+    if not 0 <= ratio < 1:
+        raise ConfigError("damping.ratio", f"must be in [0, 1), got {ratio!r}")
+
+    if gears is None:
+        for b in ("ring", "sun", "planet"):
+            if bodies[b].base_radius is None:
+                raise ConfigError(f"bodies.{b}.base_radius_mm",
+                                  "missing; a lumped model (no gears) needs every base radius")
+        if bodies["carrier"].base_radius is None:
+            raise ConfigError("bodies.carrier.base_radius_mm", "missing; a lumped model needs "
+                              "the radius of the planet centres")
+        for b in BODIES:
+            o = bodies[b]
+            if o.mass is None or (o.inertia is None and o.equivalent_mass is None):
+                raise ConfigError(f"bodies.{b}", "a lumped model (no gears) needs mass_kg and "
+                                  "inertia_kg_m2 or equivalent_mass_kg")
+        if pa_s is None or pa_r is None:
+            raise ConfigError("mesh", "a lumped model (no gears) needs sun_pressure_angle_deg "
+                              "and ring_pressure_angle_deg")
+
+    return GearboxConfig(
+        name=data["name"], description=data.get("description", ""), gears=gears,
+        n_planets=n, planet_angles=angles, error_radial=ex, error_tangential=ey,
+        reaction_member=reaction, density=density, planet_bore_ratio=float(bore),
+        ring_rim_thickness=_opt(mat, "ring_rim_thickness_mm", "material", 1e-3),
+        carrier_thickness=_opt(mat, "carrier_thickness_mm", "material", 1e-3),
+        bodies=bodies, supports=supports, pin_stiffness=pin,
+        mesh_stiffness_per_width=kw, mesh_stiffness_sun=ks, mesh_stiffness_ring=kr,
+        pressure_angle_sun=pa_s, pressure_angle_ring=pa_r, damping_ratio=float(ratio),
+        damping_mass=_opt(damp, "rayleigh_mass_per_s", "damping", allow_zero=True),
+        damping_stiffness=_opt(damp, "rayleigh_stiffness_s", "damping", allow_zero=True),
+        source=source)
+
+
+def _parse_gears(g: Mapping[str, Any] | None) -> GearData | None:
+    if g is None:
+        return None
+    teeth = {}
+    for b in ("sun", "planet", "ring"):
+        z = g[b]["teeth"]
+        if z < 8:
+            raise ConfigError(f"gears.{b}.teeth", f"must be at least 8, got {z}")
+        teeth[b] = z
+    if teeth["ring"] <= teeth["planet"] + 8:
+        raise ConfigError("gears.ring.teeth", "the ring needs more teeth than the planet "
+                          f"(got ring {teeth['ring']}, planet {teeth['planet']})")
+    mod = _positive(g["normal_module_mm"], "gears.normal_module_mm") * 1e-3
+    pa = g["normal_pressure_angle_deg"]
+    if not 10 <= pa <= 35:
+        raise ConfigError("gears.normal_pressure_angle_deg", f"must be between 10 and 35 "
+                          f"degrees, got {pa}")
+    helix = g.get("helix_angle_deg", 0.0)
+    if not 0 <= helix <= 45:
+        raise ConfigError("gears.helix_angle_deg", f"must be between 0 and 45 degrees, got "
+                          f"{helix}")
+    tips = {}
+    for b in ("sun", "planet", "ring"):
+        tips[b] = _opt(g[b], "tip_diameter_mm", f"gears.{b}", 1e-3)
+    return GearData(
+        teeth_sun=teeth["sun"], teeth_planet=teeth["planet"], teeth_ring=teeth["ring"],
+        normal_module=mod, normal_pressure_angle=math.radians(pa),
+        helix_angle=math.radians(helix),
+        face_width=_positive(g["face_width_mm"], "gears.face_width_mm") * 1e-3,
+        centre_distance=_opt(g, "centre_distance_mm", "gears", 1e-3),
+        profile_shift_sun=float(g["sun"].get("profile_shift", 0.0)),
+        profile_shift_planet=float(g["planet"].get("profile_shift", 0.0)),
+        profile_shift_ring=float(g["ring"].get("profile_shift", 0.0)),
+        tip_diameter_sun=tips["sun"], tip_diameter_planet=tips["planet"],
+        tip_diameter_ring=tips["ring"])
+
+
+def _parse_angles(angles: list | None, n: int, gears: GearData | None
+                  ) -> tuple[float, ...] | None:
+    key = "planets.angles_deg"
+    if gears is not None and angles is None:
+        total = gears.teeth_sun + gears.teeth_ring
+        if total % n:
+            raise ConfigError(key, f"(Z_sun + Z_ring) / N = {total}/{n} is not an integer, so "
+                              f"{n} equally spaced planets cannot be assembled; give "
+                              f"angles_deg as multiples of 360/{total} degrees")
+    if angles is None:
+        return None
+    if len(angles) != n:
+        raise ConfigError(key, f"needs {n} angles (one per planet), got {len(angles)}")
+    out = []
+    for i, a in enumerate(angles):
+        if isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(a):
+            raise ConfigError(f"{key}[{i}]", f"expected a number of degrees, got {a!r}")
+        out.append(float(a))
+    if out[0] != 0:
+        raise ConfigError(f"{key}[0]", "planet 1 defines the frame: its angle must be 0")
+    if any(b <= a for a, b in zip(out, out[1:])) or out[-1] >= 360:
+        raise ConfigError(key, "angles must increase strictly from 0 and stay below 360")
+    if gears is not None:
+        total = gears.teeth_sun + gears.teeth_ring
+        for i, a in enumerate(out):
+            k = a * total / 360.0
+            if abs(k - round(k)) > 1e-3:
+                step = 360.0 / total
+                raise ConfigError(f"{key}[{i}]", f"{a} degrees cannot be assembled: planet "
+                                  f"angles must be multiples of 360/(Z_sun+Z_ring) = {step:.4f} "
+                                  f"degrees (nearest: {round(k) * step:.4f})")
+    return tuple(math.radians(a) for a in out)
+
+
+def _parse_errors(errors: list, n: int, gears: GearData | None
+                  ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    ex = [0.0] * n
+    ey = [0.0] * n
+    seen = set()
+    # An error larger than a tooth (its thickness, half the normal pitch) would make the
+    # planet mesh with other teeth: outside the model.
+    limit = None
+    if gears is not None:
+        limit = math.pi * gears.normal_module / 2
+    for i, e in enumerate(errors):
+        path = f"planets.errors[{i}]"
+        _check(e, "error", path)
+        j = e["planet"]
+        if not 1 <= j <= n:
+            raise ConfigError(f"{path}.planet", f"must be between 1 and {n}, got {j}")
+        if j in seen:
+            raise ConfigError(f"{path}.planet", f"planet {j} is given twice")
+        seen.add(j)
+        for key, store in (("radial_um", ex), ("tangential_um", ey)):
+            v = float(e.get(key, 0.0)) * 1e-6
+            if limit is not None and abs(v) > limit:
+                raise ConfigError(f"{path}.{key}", f"{v * 1e6:.0f} um is larger than a tooth "
+                                  f"(thickness {limit * 1e6:.0f} um); such a planet would "
+                                  "mesh with other teeth")
+            store[j - 1] = v
+    return tuple(ex), tuple(ey)

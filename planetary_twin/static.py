@@ -1,0 +1,211 @@
+"""Quasi-static planet load sharing, and the closed-form translational analogy.
+
+:func:`solve_static` solves the full 3N + 9 DOF model at mean mesh stiffness with
+unilateral contact (an active-set iteration: a mesh whose normal deflection is not
+positive carries nothing). :func:`closed_form` is the translational analogy of
+Ligata, Kahraman and Singh: each planet branch is the sun mesh, the ring mesh and
+the pin in series, the error an equivalent gap; it assumes a rigid ring and
+carrier and equal pressure angles, and is the check of the full model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .matrices import (bearing_stiffness, centrifugal, centrifugal_forcing,
+                       mean_mesh_stiffness, mesh_stiffness_matrix, mesh_vectors,
+                       torque_vector)
+from .model import Model, body_index
+
+__all__ = ["StaticResult", "solve_static", "closed_form", "ClosedFormResult",
+           "sun_torque_balance", "reaction_torques"]
+
+
+@dataclass
+class StaticResult:
+    """Quasi-static solution under one torque."""
+
+    torque: float
+    x: np.ndarray               # (3N + 9,) DOFs [m, rad]
+    force: np.ndarray           # (2N,) normal mesh forces [N]
+    deflection: np.ndarray      # (2N,) normal deflections (minus separation) [m]
+    in_contact: np.ndarray      # (2N,) bool
+    planet_share: np.ndarray    # (N,) sun-mesh force of planet j / sum
+    kgamma: float               # N * max share
+    iterations: int
+
+    def to_dict(self, n: int) -> dict:
+        """JSON-ready summary (the CLI's ``static --json`` row)."""
+        return {"torque_nm": self.torque, "planet_share": self.planet_share.tolist(),
+                "kgamma": self.kgamma, "sun_mesh_force_n": self.force[:n].tolist(),
+                "ring_mesh_force_n": self.force[n:].tolist(),
+                "in_contact": self.in_contact.tolist()}
+
+
+def solve_static(model: Model, torque: float, carrier_speed: float = 0.0,
+                 max_iter: int = 100) -> StaticResult:
+    """Static equilibrium with unilateral contact at mean mesh stiffness.
+
+    Parameters
+    ----------
+    model : Model
+    torque : float
+        Input torque on the sun [N m], > 0.
+    carrier_speed : float
+        Carrier speed [rad/s] for the centrifugal terms (rotating carrier only).
+    max_iter : int
+        Limit of the active-set iterations.
+
+    Returns
+    -------
+    StaticResult
+
+    Raises
+    ------
+    ValueError
+        Non-positive torque, a singular system (a member held by nothing) or an
+        active set that does not settle.
+    """
+    if not torque > 0:
+        raise ValueError(f"torque must be positive (N m), got {torque!r}")
+    n = model.n_planets
+    w = mesh_vectors(model)
+    k = mean_mesh_stiffness(model)
+    kb = bearing_stiffness(model)
+    f0 = torque_vector(model, torque)
+    if carrier_speed and model.reaction_member == "ring":
+        kb = kb - carrier_speed ** 2 * centrifugal(model)
+        f0 = f0 + centrifugal_forcing(model, carrier_speed)
+    else:
+        carrier_speed = 0.0
+    theta_p = np.array([body_index("planet", j) + 2 for j in range(n)])
+    k_idle = 1e-6 * model.mesh_stiffness_sun * model.base_radius["planet"] ** 2
+    sep = model.separation
+
+    def energy(x: np.ndarray) -> float:
+        d = np.maximum(w @ x - sep, 0.0)
+        return 0.5 * x @ kb @ x + 0.5 * np.sum(k * d * d) - f0 @ x
+
+    # Semismooth Newton with a line search on the (convex, C1, piecewise quadratic)
+    # potential energy: a mesh acts while its normal deflection is positive.
+    # The plain active-set iteration can flip forever on a planet whose two meshes
+    # open and close together; the line search cannot.
+    try:   # start from the solution with every mesh in contact
+        x = np.linalg.solve(kb + mesh_stiffness_matrix(w, k), f0 + w.T @ (k * sep))
+    except np.linalg.LinAlgError:
+        raise ValueError("the static system is singular even with every mesh in contact: "
+                         "some member is held by nothing (check the support "
+                         "stiffnesses)") from None
+    scale = float(np.abs(f0).max())
+    for it in range(1, max_iter + 1):
+        defl = w @ x - sep
+        active = defl > 0
+        kk = k * active
+        grad = kb @ x + w.T @ (kk * defl) - f0
+        hess = kb + mesh_stiffness_matrix(w, kk)
+        idle = theta_p[~(active[:n] | active[n:])]
+        hess[idle, idle] += k_idle   # a planet touching nothing: its rotation is free
+        try:
+            step = -np.linalg.solve(hess, grad)
+        except np.linalg.LinAlgError:
+            raise ValueError("the static system is singular: some member is held by nothing "
+                             "(check the support stiffnesses and that enough planets are "
+                             "in contact)") from None
+        e0, t = energy(x), 1.0
+        slope = grad @ step
+        while energy(x + t * step) > e0 + 1e-4 * t * slope and t > 1e-8:
+            t *= 0.5
+        x = x + t * step
+        if np.abs(grad).max() < 1e-10 * scale and t == 1.0 or np.abs(t * step).max() < 1e-15:
+            break
+    else:
+        raise ValueError(f"the static contact problem did not converge in {max_iter} "
+                         "iterations")
+    defl = w @ x - sep
+    active = defl > 0
+    force = k * active * np.maximum(defl, 0.0)
+    share = _share(force[:n])
+    return StaticResult(torque, x, force, defl, active, share, float(n * share.max()), it)
+
+
+def _share(sun_force: np.ndarray) -> np.ndarray:
+    total = sun_force.sum()
+    return sun_force / total if total > 0 else np.full(sun_force.size, np.nan)
+
+
+@dataclass
+class ClosedFormResult:
+    """Planet loads of the translational analogy."""
+
+    torque: float
+    force: np.ndarray           # (N,) normal planet branch force [N]
+    planet_share: np.ndarray
+    kgamma: float
+    in_contact: np.ndarray      # (N,) bool
+    branch_stiffness: float     # series stiffness of one planet branch [N/m]
+
+
+def closed_form(model: Model, torque: float) -> ClosedFormResult:
+    """Translational analogy (Ligata, Kahraman and Singh; Singh 2010) of load sharing.
+
+    Each planet branch is a normal spring of stiffness
+    ``k_e = 1 / (1/k_s + 1/k_r + 4 cos² α cos² βb / k_p)`` between the sun and a rigid
+    ring and carrier; the error of planet j is the equivalent gap δe_j (the ring-mesh
+    initial separation). The sun moves in rotation and in its two translations on its
+    bearing stiffness; planets with no positive approach are removed. The planet
+    branch force follows from a 3 x 3 system per active set.
+
+    Parameters
+    ----------
+    model : Model
+    torque : float
+        Input torque on the sun [N m], > 0.
+
+    Returns
+    -------
+    ClosedFormResult
+    """
+    if not torque > 0:
+        raise ValueError(f"torque must be positive (N m), got {torque!r}")
+    n = model.n_planets
+    alpha = 0.5 * (model.alpha_sun + model.alpha_ring)
+    cb = model.cos_beta_b
+    ke = 1.0 / (1.0 / model.mesh_stiffness_sun + 1.0 / model.mesh_stiffness_ring
+                + 4.0 * np.cos(alpha) ** 2 * cb ** 2 / model.pin_stiffness)
+    gap = model.separation[n:]
+    phi = model.psi - model.alpha_sun
+    rb = model.base_radius["sun"]
+    # approach of branch j: cb * (-xS sin φ + yS cos φ + rb θS) - gap_j = a_j . q - gap_j
+    a = cb * np.column_stack([-np.sin(phi), np.cos(phi), np.full(n, rb)])
+    kx, ky, _ = model.support["sun"]
+    ks = np.diag([kx, ky, 0.0])
+    load = np.array([0.0, 0.0, torque])
+    active = np.ones(n, dtype=bool)
+    for _ in range(4 * n + 4):
+        aa = a[active]
+        # sun equilibrium: Σ_active ke a_j (a_j . q - gap_j) + Ks q = load
+        mat = ke * aa.T @ aa + ks
+        q = np.linalg.solve(mat, load + ke * aa.T @ gap[active])
+        approach = a @ q - gap
+        new = approach > 0
+        if np.array_equal(new, active):
+            break
+        active = new
+    force = ke * np.maximum(approach, 0.0) * active
+    share = _share(force)
+    return ClosedFormResult(torque, force, share, float(n * share.max()), active, ke)
+
+
+def sun_torque_balance(model: Model, result: StaticResult) -> float:
+    """Relative residual of the sun torque balance: Σ F_j Rb_s cos βb vs the torque."""
+    n = model.n_planets
+    moment = result.force[:n].sum() * model.base_radius["sun"] * model.cos_beta_b
+    return abs(moment - result.torque) / result.torque
+
+
+def reaction_torques(model: Model, result: StaticResult) -> dict[str, float]:
+    """Torques carried by the supports of ring and carrier [N m] (statics check)."""
+    return {b: float(model.support[b][2] * result.x[body_index(b) + 2])
+            for b in ("ring", "carrier")}
