@@ -102,6 +102,37 @@ class RunnerCounters:
     windows: int = 0
 
 
+def build_twin(config_file: str = '', geometry: str = 'varying', **stepper_options):
+    """Load a gearbox config and build its model and stepper.
+
+    Parameters
+    ----------
+    config_file : str or path
+        Gearbox YAML; empty = ``planetary_twin.config.default_config_path()``.
+    geometry : {"varying", "constant"}
+        Mesh geometry hypothesis of the stepper.
+    **stepper_options
+        Passed on to ``Stepper`` (e.g. ``steps_per_mesh_period``).
+
+    Returns
+    -------
+    model, stepper
+        The lumped model and a stepper at its static state.
+
+    Raises
+    ------
+    planetary_twin.config.ConfigError
+        When the config file is invalid (the message names the key).
+    """
+    from planetary_twin.config import default_config_path, load_config
+    from planetary_twin.model import build_model
+    from planetary_twin.stepper import Stepper
+
+    cfg = load_config(config_file or default_config_path())
+    model = build_model(cfg)
+    return model, Stepper(model, geometry=geometry, **stepper_options)
+
+
 class TwinRunner:
     """Drive a twin stepper from timed input samples.
 

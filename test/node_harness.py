@@ -1,0 +1,183 @@
+"""Helpers for the node tests: an isolated ROS 2 environment and a driver node.
+
+The driver publishes /clock, input_speed and input_torque and collects the twin's
+outputs over real DDS (loopback only, a domain id of its own per test run).
+Conditions are awaited by spinning, never by sleeping for a fixed time.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import random
+import tempfile
+import time
+
+os.environ.setdefault('ROS_LOG_DIR', tempfile.mkdtemp(prefix='ptw_roslog_'))
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+if 'PTW_TEST_DOMAIN_ID' not in os.environ:
+    os.environ['PTW_TEST_DOMAIN_ID'] = str(random.SystemRandom().randint(1, 101))
+os.environ['ROS_DOMAIN_ID'] = os.environ['PTW_TEST_DOMAIN_ID']
+
+import rclpy  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+
+DOMAIN_ID = int(os.environ['PTW_TEST_DOMAIN_ID'])
+WAIT_S = 30.0      # upper bound for a condition that should hold within milliseconds
+
+
+def shm_segments() -> set:
+    """Fast DDS shared-memory files present now (to clean up what a test leaves)."""
+    return set(glob.glob('/dev/shm/fastrtps_*')) | set(glob.glob('/dev/shm/sem.fastrtps_*'))
+
+
+def remove_new_shm(before: set) -> None:
+    """Remove Fast DDS shared-memory files created since ``before`` whose owner is gone."""
+    for path in shm_segments() - before:
+        try:
+            os.unlink(path)
+        except OSError:
+            pass
+
+
+class Driver:
+    """A node that feeds the twin and records what it publishes.
+
+    Parameters
+    ----------
+    context : rclpy.context.Context
+        The context to create the node in.
+    prefix : str
+        Namespace prefix of the twin's relative topics ("" for the root namespace).
+    """
+
+    def __init__(self, context, prefix: str = '') -> None:
+        self.node = rclpy.create_node(f'ptw_driver_{os.getpid()}', context=context)
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        self.clock_pub = self.node.create_publisher(Clock, '/clock', 10)
+        self.speed_pub = self.node.create_publisher(Float64, prefix + 'input_speed', 10)
+        self.torque_pub = self.node.create_publisher(Float64, prefix + 'input_torque', 10)
+        self.received = {'mesh_forces': [], 'mesh_forces/max': [], 'load_sharing': [],
+                         'diagnostics': []}
+        for topic, msg_type in (('mesh_forces', JointState), ('mesh_forces/max', JointState),
+                                ('load_sharing', JointState)):
+            self.node.create_subscription(msg_type, prefix + topic,
+                                          self.received[topic].append, qos)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                      self.received['diagnostics'].append, qos)
+        self.t_ns = 0
+
+    def publish_clock(self, t_ns: int) -> None:
+        """Publish /clock at ``t_ns``."""
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(int(t_ns), 1_000_000_000)
+        self.clock_pub.publish(msg)
+        self.t_ns = int(t_ns)
+
+    def publish_inputs(self, speed: float | None, torque: float | None) -> None:
+        """Publish one speed and/or torque sample (None: do not publish that one)."""
+        if speed is not None:
+            self.speed_pub.publish(Float64(data=float(speed)))
+        if torque is not None:
+            self.torque_pub.publish(Float64(data=float(torque)))
+
+    def latest_diagnostics(self) -> dict:
+        """The last DiagnosticArray received, as {name: DiagnosticStatus}."""
+        if not self.received['diagnostics']:
+            return {}
+        return {s.name: s for s in self.received['diagnostics'][-1].status}
+
+    def destroy(self) -> None:
+        """Destroy the driver node."""
+        self.node.destroy_node()
+
+
+def spin_until(executor, condition, timeout_s: float = WAIT_S) -> bool:
+    """Spin ``executor`` until ``condition()`` is true; False if it never became true."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        executor.spin_once(timeout_sec=0.01)
+    return condition()
+
+
+def subscribed(node, topic: str) -> bool:
+    """True once some subscription on ``topic`` is visible to ``node``."""
+    return node.count_subscribers(topic) > 0
+
+
+class SimTimeRun:
+    """Step a twin node through sim time, in process, over DDS.
+
+    Parameters
+    ----------
+    twin : planetary_twin.ros.node.TwinNode
+        A twin node created with use_sim_time in ``context``.
+    driver : Driver
+        The driver node in the same context.
+    executor : rclpy.executors.Executor
+        Executor that holds both nodes.
+    """
+
+    def __init__(self, twin, driver: Driver, executor) -> None:
+        self.twin, self.driver, self.executor = twin, driver, executor
+        d = driver.node
+        assert spin_until(executor, lambda: subscribed(d, '/clock')
+                          and subscribed(d, twin.monitors['speed'].name)
+                          and subscribed(d, twin.monitors['torque'].name)
+                          and d.count_publishers('mesh_forces') > 0)
+
+    def step(self, t_ns: int, speed: float | None, torque: float | None) -> None:
+        """Set the clock to ``t_ns``, then deliver one sample of each given input."""
+        twin, ex = self.twin, self.executor
+        self.driver.publish_clock(t_ns)
+        assert spin_until(ex, lambda: twin.get_clock().now().nanoseconds == t_ns)
+        counts = {k: m.accepted + m.total_refused() for k, m in twin.monitors.items()}
+        self.driver.publish_inputs(speed, torque)
+        want = {'speed': speed is not None, 'torque': torque is not None}
+
+        def arrived():
+            return all(m.accepted + m.total_refused() > counts[k]
+                       for k, m in twin.monitors.items() if want[k])
+        assert spin_until(ex, arrived)
+        ex.spin_once(timeout_sec=0.0)
+
+    def run(self, t0_ns: int, t1_ns: int, dt_ns: int, speed, torque) -> int:
+        """Step from ``t0_ns`` (inclusive) to ``t1_ns`` (exclusive); return the end time.
+
+        ``speed`` and ``torque`` are values or callables of the time in seconds.
+        """
+        t = t0_ns
+        while t < t1_ns:
+            s = speed(t * 1e-9) if callable(speed) else speed
+            q = torque(t * 1e-9) if callable(torque) else torque
+            self.step(t, s, q)
+            t += dt_ns
+        return t
+
+    def settle(self) -> None:
+        """Spin until the driver has received what the twin published so far."""
+        def caught_up():
+            return len(self.driver.received['mesh_forces']) >= self.twin.runner.counters.ticks
+        spin_until(self.executor, caught_up, timeout_s=5.0)
+
+
+def make_context():
+    """A fresh, initialised rclpy context on the test domain."""
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    return context
+
+
+def make_executor(context, *nodes):
+    """A single-threaded executor holding ``nodes``."""
+    ex = SingleThreadedExecutor(context=context)
+    for n in nodes:
+        ex.add_node(n)
+    return ex
