@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Set up everything (scripts/setup.sh), then run the main job: the twin on the bundled
+# default gearbox (`planetary-twin demo`). Arguments go to `planetary-twin demo`.
+#
+#   ./scripts/demo.sh [ARGS...]
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+VENV="${PLANETARY_TWIN_VENV:-$ROOT/.venv}"
+case "$VENV" in
+    /*) ;;
+    *) VENV="$PWD/$VENV" ;;
+esac
+
+bash "$ROOT/scripts/setup.sh"
+exec "$VENV/bin/planetary-twin" demo "$@"
