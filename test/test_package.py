@@ -152,6 +152,15 @@ def test_every_data_file_exists(setup_module, monkeypatch):
         str(p.relative_to(ROOT)) for p in (ROOT / 'config').glob('*.yaml'))
 
 
+def test_every_python_module_is_in_a_package():
+    from setuptools import find_packages
+    packages = set(find_packages(str(ROOT), exclude=['test', 'test.*']))
+    for path in (ROOT / PACKAGE).rglob('*.py'):
+        package = '.'.join(path.parent.relative_to(ROOT).parts)
+        assert package in packages, \
+            f'{path.relative_to(ROOT)} would not be installed: {package} needs an __init__.py'
+
+
 def test_node_is_registered_only_under_colcon(setup_module):
     plain = setup_module.console_scripts({})
     colcon = setup_module.console_scripts({'COLCON': '1'})
