@@ -10,6 +10,7 @@ checked by :mod:`planetary_twin.ros.inputs`, outputs encoded by
 from __future__ import annotations
 
 import sys
+import time
 from typing import Optional, Sequence
 
 import rclpy
@@ -83,6 +84,7 @@ class TwinNode(Node):
         self._pending_failure = ''
         self._refused_since_report = 0
         self._last_diag_ns: Optional[int] = None
+        self._last_tick_wall: Optional[float] = None
 
         self.recording = Recording(v['recording_path'], v['recording_split_size_mb'],
                                    v['recording_split_duration_s'],
@@ -97,8 +99,14 @@ class TwinNode(Node):
             self._pubs[key] = self.create_publisher(msg_type, topic, OUTPUT_QOS)
         for channel, topic in ((SPEED, v['input_speed_topic']),
                                (TORQUE, v['input_torque_topic'])):
-            self.create_subscription(Float64, topic, self._input_callback(channel),
-                                     qos_profile_sensor_data, raw=True)
+            callback, resolved = self._input_callback(channel)
+            sub = self.create_subscription(Float64, topic, callback, qos_profile_sensor_data,
+                                           raw=True)
+            resolved.append(sub.topic_name)
+            self.recording.add_topic(sub.topic_name, messages.FLOAT64, [])
+        for key, pub in self._pubs.items():
+            self.recording.add_topic(pub.topic_name, messages.DIAGNOSTIC_ARRAY
+                                     if key == 'diagnostics' else messages.JOINT_STATE)
         self._timer = self.create_timer(1.0 / v['output_rate_hz'], self._on_tick)
         self._jump_handle = self.get_clock().create_jump_callback(
             JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1),
@@ -147,10 +155,11 @@ class TwinNode(Node):
     # -- inputs ------------------------------------------------------------------------
     def _input_callback(self, channel: str):
         topic = self.monitors[channel].name
+        resolved: list = []         # the subscription's full topic name, once created
 
         def callback(data: bytes) -> None:
             t_ns = self.get_clock().now().nanoseconds
-            self.recording.write(topic, messages.FLOAT64, data, t_ns)
+            self.recording.write(resolved[0], messages.FLOAT64, data, t_ns)
             try:
                 value = messages.decode_float64(data)
             except ValueError as exc:
@@ -165,7 +174,7 @@ class TwinNode(Node):
                 self.get_logger().warning(
                     f'refused {verdict.reason}; further {verdict.kind} samples on {topic} '
                     'are only counted (see /diagnostics)')
-        return callback
+        return callback, resolved
 
     # -- time --------------------------------------------------------------------------
     def _on_time_jump(self, jump) -> None:
@@ -192,7 +201,14 @@ class TwinNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         if now_ns <= 0:                 # sim time before the first /clock message
             return
-        budget = self._values['max_compute_fraction'] / self._values['output_rate_hz']
+        wall = time.perf_counter()
+        period = 1.0 / self._values['output_rate_hz']
+        since = period if self._last_tick_wall is None else wall - self._last_tick_wall
+        self._last_tick_wall = wall
+        budget = None
+        if self._values['skip_ahead']:
+            budget = self._values['max_compute_fraction'] * min(max(since, period),
+                                                                max(period, 0.5))
         out = self.runner.advance_to(now_ns, budget_s=budget)
         if out is not None and out.failure:
             self._pending_failure = out.failure

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Optional
 
 GEOMETRIES = ('constant', 'varying')
-COMPRESSIONS = ('zstd', 'lz4', 'none')
+COMPRESSIONS = ('none', 'zstd', 'lz4')
 
 
 @dataclass(frozen=True)
@@ -66,8 +66,12 @@ PARAMETERS = (
           'Length of the statistics windows (max, load sharing, diagnostics) [s]',
           0.01, 3600.0),
     Param('max_compute_fraction', 0.8,
-          'Share of each output period the model may compute; beyond it the twin skips '
-          'ahead and counts lag [-]', 0.05, 1.0),
+          'Share of the wall time between two output ticks (at least one output period, '
+          'at most 0.5 s) the model may compute per tick [-]', 0.05, 1.0),
+    Param('skip_ahead', True,
+          'When the model cannot keep up, skip ahead to the latest input and count the '
+          'skipped model time as lag; false: simulate everything even if the twin falls '
+          'behind the clock (deterministic, for tests)'),
     Param('max_speed_rad_s', 3000.0, 'Largest accepted input speed [rad/s]', 0.0, 1.0e5),
     Param('max_torque_nm', 5000.0, 'Largest accepted input torque [N m]', 0.0, 1.0e7),
     Param('staleness_timeout_s', 0.5,
@@ -80,13 +84,16 @@ PARAMETERS = (
     Param('max_dlr_error', 2.0,
           'Max dynamic load ratio at or above which dynamic load is ERROR [-]', 0.0, 1000.0),
     Param('recording_path', '',
-          'MCAP file (or directory) to record inputs and outputs to; empty = no recording',
+          'MCAP file (path ending in .mcap) or rosbag2 bag directory (any other path, must '
+          'not exist) to record inputs and outputs to; empty = no recording',
           read_only=True),
     Param('recording_split_size_mb', 0.0,
-          'Start a new MCAP file beyond this size [MB]; 0 = never', 0.0, 1.0e6, True),
+          'Start a new MCAP file beyond this size [MB] (bag directory only); 0 = never',
+          0.0, 1.0e6, True),
     Param('recording_split_duration_s', 0.0,
-          'Start a new MCAP file after this duration [s]; 0 = never', 0.0, 1.0e6, True),
-    Param('recording_compression', 'zstd', 'MCAP chunk compression: zstd | lz4 | none',
+          'Start a new MCAP file after this duration [s] (bag directory only); 0 = never',
+          0.0, 1.0e6, True),
+    Param('recording_compression', 'none', 'MCAP chunk compression: none | zstd | lz4',
           read_only=True),
 )
 

@@ -22,28 +22,56 @@ class Recording:
     split_size_mb, split_duration_s : float
         Start a new file beyond this size [MB] / duration [s]; 0 = never.
     compression : str
-        ``"zstd"``, ``"lz4"`` or ``"none"``.
+        ``"none"`` (rosbag2's default), ``"zstd"`` or ``"lz4"``.
+    overwrite : bool
+        Replace an existing ``.mcap`` file.
     logger : object
         Anything with ``error`` and ``info`` methods (an rclpy logger or a
         ``logging.Logger``).
     """
 
     def __init__(self, path: str, split_size_mb: float = 0.0, split_duration_s: float = 0.0,
-                 compression: str = 'zstd', logger: Optional[Any] = None) -> None:
+                 compression: str = 'none', logger: Optional[Any] = None,
+                 overwrite: bool = False) -> None:
         self.path = path
         self.logger = logger or logging.getLogger(__name__)
         self.failed = ''
         self.messages = 0
         self._rec = None
+        self._topics: set = set()
         if not path:
             return
         try:
-            from planetary_twin.ros.recorder import Recorder
-            self._rec = Recorder(path, split_size_bytes=int(split_size_mb * 1e6),
-                                 split_duration_ns=int(split_duration_s * 1e9),
-                                 compression=compression)
+            from planetary_twin.ros.recorder import McapRecorder
+            self._rec = McapRecorder(path, compression=compression,
+                                     max_file_size=int(split_size_mb * 1e6),
+                                     max_file_duration_s=float(split_duration_s),
+                                     overwrite=overwrite, on_error=self._on_error)
         except Exception as exc:
-            self._fail(f'cannot record to {path!r}: {exc}')
+            self._fail(f'cannot record to {path!r}, not recording: {exc}')
+
+    def add_topic(self, topic: str, type_name: str, offered_qos: Optional[list] = None) -> None:
+        """Register a fully qualified topic before its first message.
+
+        Parameters
+        ----------
+        topic : str
+            Fully qualified topic name.
+        type_name : str
+            ``pkg/msg/Type``.
+        offered_qos : list, optional
+            QoS profiles of its publishers (None: reliable, keep last 10; [] unknown).
+        """
+        if self._rec is None or topic in self._topics:
+            return
+        try:
+            if offered_qos is None:
+                self._rec.add_topic(topic, type_name)
+            else:
+                self._rec.add_topic(topic, type_name, offered_qos)
+            self._topics.add(topic)
+        except Exception as exc:
+            self._fail(f'cannot record {topic} ({type_name}): {exc}')
 
     @property
     def active(self) -> bool:
@@ -67,24 +95,25 @@ class Recording:
         """
         if self._rec is None:
             return
-        try:
-            self._rec.write(topic, type_name, data, log_time_ns,
-                            log_time_ns if publish_time_ns is None else publish_time_ns)
+        if topic not in self._topics:
+            self.add_topic(topic, type_name)
+        if self._rec.write(topic, data, log_time_ns, publish_time_ns):
             self.messages += 1
-        except Exception as exc:
-            self._fail(f'recording to {self.path!r} failed, recording stopped: {exc}')
+        elif self._rec.error is not None:
+            self._fail(f'recording to {self.path!r} stopped, the twin keeps running: '
+                       f'{self._rec.error}')
             self._close_quietly()
 
     def close(self) -> None:
         """Finish the MCAP file(s) so that they have a summary; safe to call twice."""
         if self._rec is None:
             return
-        try:
-            self._rec.close()
+        rec, self._rec = self._rec, None
+        rec.close()
+        if rec.error is not None:
+            self._fail(f'recording to {self.path!r} failed: {rec.error}')
+        else:
             self.logger.info(f'recorded {self.messages} messages to {self.path}')
-        except Exception as exc:
-            self._fail(f'finishing the recording {self.path!r} failed: {exc}')
-        self._rec = None
 
     def _close_quietly(self) -> None:
         rec, self._rec = self._rec, None
@@ -93,6 +122,11 @@ class Recording:
         except Exception:
             pass
 
+    def _on_error(self, message: str) -> None:
+        if self._rec is None or self._rec.error is None:
+            self.logger.warning(f'recording: {message}')
+
     def _fail(self, message: str) -> None:
+        if not self.failed:
+            self.logger.error(message)
         self.failed = message
-        self.logger.error(message)
