@@ -1,0 +1,322 @@
+"""The compiled hot loop: Newmark steps with the fixed-point geometry/contact update.
+
+One call advances many steps. The linear algebra uses the structure of the
+problem: the effective matrix is ``A + Σ_m k_m W_m W_mᵀ`` where ``A`` (mass, damping,
+gyroscopic, bearings, centrifugal) is fixed for a given speed and step, and each
+mesh adds a rank-one term whose vector has six non-zeros. With ``A⁻¹`` prepared by
+the caller, a solve is a 2N x 2N capacitance system (Woodbury) instead of a dense
+(3N + 9)² factorisation. :mod:`planetary_twin.reference` is the plain numpy version
+of the same step, used as the reference and as the benchmark baseline.
+
+Without numba the same functions run as (slow) Python.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import mesh
+
+try:  # pragma: no cover - exercised when numba is installed
+    from numba import njit
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    HAVE_NUMBA = False
+
+    def njit(*args, **kwargs):
+        """Stand-in for numba.njit: return the function unchanged."""
+        if args and callable(args[0]):
+            return args[0]
+        return lambda f: f
+
+__all__ = ["run_steps", "HAVE_NUMBA", "NEWMARK_BETA", "NEWMARK_GAMMA",
+           "FLAG_VARYING", "FLAG_TIME_VARYING_K"]
+
+NEWMARK_BETA = 0.25
+NEWMARK_GAMMA = 0.5
+FLAG_VARYING = 1            # geometry follows the centres
+FLAG_TIME_VARYING_K = 2     # contact-line stiffness (else constant mean stiffness)
+
+_contact_length = njit(cache=True)(mesh.contact_length)
+_line_geometry = njit(cache=True)(mesh.line_geometry)
+_line_position = njit(cache=True)(mesh.line_position)
+
+
+@njit(cache=True)
+def _geometry(x, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx, kstiff,
+              length, line_cache):
+    """Mesh stiffness, contact length and (varying geometry) structural vectors at x.
+
+    gp = [rb_s, rb_p, rb_r, ra_s, ra_p, ra_r, pitch, width, tan_bb, cos_bb, flank_s,
+    flank_r, k0_s, k0_r]. line_cache (2N, 4) holds phi, line, s_start, s_end of the
+    constant geometry (used when the geometry does not vary).
+    """
+    rb_s, rb_p, rb_r = gp[0], gp[1], gp[2]
+    cb = gp[9]
+    varying = (flags & FLAG_VARYING) != 0
+    tvk = (flags & FLAG_TIME_VARYING_K) != 0
+    for j in range(n):
+        cps = math.cos(psi[j])
+        sps = math.sin(psi[j])
+        for side in range(2):
+            m = j + side * n
+            internal = side == 1
+            if varying:
+                dr = ex[j] + x[9 + 3 * j]
+                dt = ey[j] + x[10 + 3 * j]
+                px = (rc + dr) * cps - dt * sps
+                py = (rc + dr) * sps + dt * cps
+                if internal:
+                    cx, cy, rb_g, ra_g = x[3], x[4], rb_r, gp[5]
+                else:
+                    cx, cy, rb_g, ra_g = x[6], x[7], rb_s, gp[3]
+                phi, alpha, line, s0, s1 = _line_geometry(internal, cx, cy, px, py, rb_g,
+                                                          rb_p, ra_g, gp[4])
+                d = psi[j] - phi
+                w_val[m, 0] = -math.sin(phi) * cb
+                w_val[m, 1] = math.cos(phi) * cb
+                w_val[m, 3] = -math.sin(d) * cb
+                w_val[m, 4] = -math.cos(d) * cb
+            else:
+                phi = line_cache[m, 0]
+                line = line_cache[m, 1]
+                s0 = line_cache[m, 2]
+                s1 = line_cache[m, 3]
+            if tvk:
+                if internal:
+                    pos = _line_position(True, phi, line, rb_r, gp[11], th_r)
+                    k0 = gp[13]
+                else:
+                    pos = _line_position(False, phi, line, rb_s, gp[10], th_s)
+                    k0 = gp[12]
+                ln = _contact_length(pos, gp[6], s0, s1, gp[7], gp[8], cb)
+                length[m] = ln
+                kstiff[m] = k0 * ln
+            else:
+                length[m] = 0.0
+                kstiff[m] = k_mean[m]
+
+
+@njit(cache=True)
+def _solve(a_inv, rhs, kk, w_val, w_idx, z_cols, cap, y, out):
+    """out = (A + Σ kk_m W_m W_mᵀ)⁻¹ rhs by Woodbury; W rows sparse (6 entries)."""
+    ndof = rhs.shape[0]
+    nm = kk.shape[0]
+    for i in range(ndof):
+        s = 0.0
+        for c in range(ndof):
+            s += a_inv[i, c] * rhs[c]
+        y[i] = s
+    # columns Z_m = A^-1 W_m
+    for m in range(nm):
+        for i in range(ndof):
+            s = 0.0
+            for q in range(6):
+                s += a_inv[i, w_idx[m, q]] * w_val[m, q]
+            z_cols[m, i] = s
+    # capacitance system (I + K S) z = K W y, S_ab = W_a . Z_b
+    for a in range(nm):
+        wy = 0.0
+        for q in range(6):
+            wy += w_val[a, q] * y[w_idx[a, q]]
+        for b in range(nm):
+            s = 0.0
+            for q in range(6):
+                s += w_val[a, q] * z_cols[b, w_idx[a, q]]
+            cap[a, b] = kk[a] * s
+        cap[a, a] += 1.0
+        cap[a, nm] = kk[a] * wy
+    # Gaussian elimination with partial pivoting on the (nm x nm+1) augmented system
+    for c in range(nm):
+        p = c
+        big = abs(cap[c, c])
+        for r in range(c + 1, nm):
+            if abs(cap[r, c]) > big:
+                big = abs(cap[r, c])
+                p = r
+        if p != c:
+            for q in range(nm + 1):
+                tmp = cap[c, q]
+                cap[c, q] = cap[p, q]
+                cap[p, q] = tmp
+        piv = cap[c, c]
+        for r in range(c + 1, nm):
+            f = cap[r, c] / piv
+            if f != 0.0:
+                for q in range(c, nm + 1):
+                    cap[r, q] -= f * cap[c, q]
+    for c in range(nm - 1, -1, -1):
+        s = cap[c, nm]
+        for q in range(c + 1, nm):
+            s -= cap[c, q] * cap[q, nm]
+        cap[c, nm] = s / cap[c, c]
+    for i in range(ndof):
+        s = y[i]
+        for m in range(nm):
+            s -= z_cols[m, i] * cap[m, nm]
+        out[i] = s
+
+
+@njit(cache=True)
+def _deflections(x, w_val, w_idx, sep, defl):
+    for m in range(defl.shape[0]):
+        s = 0.0
+        for q in range(6):
+            s += w_val[m, q] * x[w_idx[m, q]]
+        defl[m] = s - sep[m]
+
+
+@njit(cache=True)
+def run_steps(nsteps, dt, state, x, v, acc, a_inv, c_tot, m_diag, f_ext, flags, n, psi, rc,
+              ex, ey, sep, gp, k_mean, w_val, w_idx, line_cache, w_sun, w_ring, tol_force,
+              relax, max_iter, stats, snap, rec, rec_stride):
+    """Advance ``nsteps`` Newmark steps of size ``dt``; returns 0, or a failure code.
+
+    state = [t, theta_sun, theta_ring, n_iterations_total, n_steps_total, rec_count,
+    worst_residual]; stats (2N, 6) accumulates max force, min force, sum force, sum
+    contact length, contact-loss count, and (row 0, col 5) the step count; snap (2N, 4)
+    receives force, deflection, deflection rate and contact length of the last step.
+    Failure codes: 1 no convergence, 2 non-finite state.
+    """
+    ndof = x.shape[0]
+    nm = 2 * n
+    beta = NEWMARK_BETA
+    gamma = NEWMARK_GAMMA
+    c0 = 1.0 / (beta * dt * dt)
+    c1 = 1.0 / (beta * dt)
+    c2 = 1.0 / (2.0 * beta) - 1.0
+    c3 = gamma / (beta * dt)
+    c4 = gamma / beta - 1.0
+    c5 = dt * (gamma / (2.0 * beta) - 1.0)
+    rhs0 = np.empty(ndof)
+    rhs = np.empty(ndof)
+    tmp = np.empty(ndof)
+    xi = np.empty(ndof)
+    xg = np.empty(ndof)
+    y = np.empty(ndof)
+    z_cols = np.empty((nm, ndof))
+    cap = np.empty((nm, nm + 1))
+    kst = np.empty(nm)
+    kk = np.empty(nm)
+    length = np.empty(nm)
+    defl = np.empty(nm)
+    force = np.empty(nm)
+    force_new = np.empty(nm)
+    for step in range(nsteps):
+        th_s = state[1] + w_sun * dt
+        th_r = state[2] + w_ring * dt
+        # effective load from the known state (Newmark, average acceleration)
+        for i in range(ndof):
+            tmp[i] = c3 * x[i] + c4 * v[i] + c5 * acc[i]
+        for i in range(ndof):
+            s = f_ext[i] + m_diag[i] * (c0 * x[i] + c1 * v[i] + c2 * acc[i])
+            for c in range(ndof):
+                s += c_tot[i, c] * tmp[c]
+            rhs0[i] = s
+            xi[i] = x[i] + dt * v[i] + 0.5 * dt * dt * acc[i]   # predictor
+        _geometry(xi, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx,
+                  kst, length, line_cache)
+        _deflections(xi, w_val, w_idx, sep, defl)
+        converged = False
+        it = 0
+        omega = relax
+        worst = 0.0
+        while it < max_iter:
+            it += 1
+            for m in range(nm):
+                kk[m] = kst[m] if defl[m] > 0.0 else 0.0
+                force[m] = kk[m] * defl[m]
+            for i in range(ndof):
+                rhs[i] = rhs0[i]
+            for m in range(nm):
+                if kk[m] != 0.0:
+                    for q in range(6):
+                        rhs[w_idx[m, q]] += kk[m] * sep[m] * w_val[m, q]
+            _solve(a_inv, rhs, kk, w_val, w_idx, z_cols, cap, y, xg)
+            if it > 8:
+                omega = 0.5 * relax      # contact chatter: under-relax
+            for i in range(ndof):
+                xi[i] = xi[i] + omega * (xg[i] - xi[i])
+            # residual: mesh forces with the operator re-evaluated at the new iterate
+            # (same x) versus those the solve assumed
+            for m in range(nm):
+                s = 0.0
+                for q in range(6):
+                    s += w_val[m, q] * xi[w_idx[m, q]]
+                force[m] = kk[m] * (s - sep[m])
+            _geometry(xi, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx,
+                      kst, length, line_cache)
+            _deflections(xi, w_val, w_idx, sep, defl)
+            res = 0.0
+            for m in range(nm):
+                fm = kst[m] * defl[m] if defl[m] > 0.0 else 0.0
+                force_new[m] = fm
+                r = abs(fm - force[m])
+                if r > res:
+                    res = r
+            dx = 0.0      # non-zero only when under-relaxed
+            for i in range(ndof):
+                dx = max(dx, abs(xg[i] - xi[i]))
+            if res <= tol_force and dx <= 1e-15 + 1e-9 * _absmax(xi):
+                converged = True
+                worst = max(worst, res)
+                break
+        if not converged:
+            state[3] += it
+            return 1
+        # Newmark update
+        for i in range(ndof):
+            a_new = c0 * (xi[i] - x[i]) - c1 * v[i] - c2 * acc[i]
+            v[i] = v[i] + dt * ((1.0 - gamma) * acc[i] + gamma * a_new)
+            acc[i] = a_new
+            x[i] = xi[i]
+            if not math.isfinite(x[i]):
+                return 2
+        state[0] += dt
+        state[1] = th_s
+        state[2] = th_r
+        state[3] += it
+        state[4] += 1
+        if worst > state[6]:
+            state[6] = worst
+        # statistics and snapshot
+        for m in range(nm):
+            fm = force_new[m]
+            if fm > stats[m, 0]:
+                stats[m, 0] = fm
+            if fm < stats[m, 1]:
+                stats[m, 1] = fm
+            stats[m, 2] += fm
+            stats[m, 3] += length[m]
+            if fm <= 0.0:
+                stats[m, 4] += 1.0
+            rate = 0.0
+            for q in range(6):
+                rate += w_val[m, q] * v[w_idx[m, q]]
+            snap[m, 0] = fm
+            snap[m, 1] = defl[m]
+            snap[m, 2] = rate
+            snap[m, 3] = length[m]
+        stats[0, 5] += 1.0
+        if rec_stride > 0 and int(state[4]) % rec_stride == 0:
+            r = int(state[5])
+            if r < rec.shape[0]:
+                rec[r, 0] = state[0]
+                for i in range(ndof):
+                    rec[r, 1 + i] = x[i]
+                for m in range(nm):
+                    rec[r, 1 + ndof + m] = force_new[m]
+                    rec[r, 1 + ndof + nm + m] = length[m]
+                state[5] += 1
+    return 0
+
+
+@njit(cache=True)
+def _absmax(x):
+    s = 0.0
+    for i in range(x.shape[0]):
+        if abs(x[i]) > s:
+            s = abs(x[i])
+    return s

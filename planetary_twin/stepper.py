@@ -1,0 +1,392 @@
+"""The streaming stepper: one object holding the whole dynamic state (paper Section 5).
+
+``Stepper.advance(interval, sun_speed, torque)`` advances the model by any interval
+under the current input speed and torque (held over the interval), with Newmark
+(average acceleration) steps whose size follows the mesh period, a fixed-point
+iteration with relaxation for the stiffness / geometry update and the unilateral
+contact, fixed or rotating carrier. The rigid-body angles are integrated from the
+speed, so mesh phases stay continuous when the inputs change. Failures (no
+convergence, a non-finite state) become a status and a message; ``reset()`` starts
+again from the static solution.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kernels
+from .matrices import (bearing_stiffness, centrifugal, centrifugal_forcing, gyroscopic,
+                       mass_diagonal, mean_mesh_stiffness, torque_vector)
+from .mesh import line_geometry, mesh_params, planet_centres
+from .modal import mean_stiffness_matrix, rayleigh_coefficients
+from .model import Model, body_index
+from .reference import ReferenceStep
+from .static import solve_static
+
+__all__ = ["Stepper", "StepperError", "Snapshot", "WindowStats", "GEOMETRIES", "KERNELS"]
+
+GEOMETRIES = ("constant", "varying")
+KERNELS = ("numba", "numpy")
+
+
+class StepperError(RuntimeError):
+    """The stepper failed (no convergence, non-finite state); call ``reset()``."""
+
+
+@dataclass
+class Snapshot:
+    """Instantaneous values at the stepper's time (order: ``model.mesh_names``)."""
+
+    t: float
+    force: np.ndarray            # dynamic normal mesh force [N]
+    deflection: np.ndarray       # normal mesh deflection [m]
+    deflection_rate: np.ndarray  # [m/s]
+    contact_length: np.ndarray   # [m]
+    in_contact: np.ndarray       # bool
+
+
+@dataclass
+class WindowStats:
+    """Statistics over the steps since the last reset of the window."""
+
+    duration: float
+    nstep: int
+    max_force: np.ndarray
+    min_force: np.ndarray
+    mean_force: np.ndarray
+    max_dlr: np.ndarray          # max force / nominal static force of the errorless set
+    min_dlr: np.ndarray
+    planet_share: np.ndarray     # (N,) mean sun-mesh force share, 1/N when perfect
+    kgamma: float                # N * max share
+    contact_loss: np.ndarray     # (2N,) bool: lost contact at least once
+    mean_contact_ratio: np.ndarray   # mean contact length / (b / cos βb)
+    mean_torque: float
+
+
+class Stepper:
+    """Streaming Newmark / fixed-point / contact integrator of one gear set.
+
+    Parameters
+    ----------
+    model : Model
+    geometry : {"varying", "constant"}
+        Varying: centres moved by errors and deflections, pressure angles, engagement
+        limits, planet spacing and mesh phases updated every step. Constant: the
+        errorless, undeformed geometry (the classic model). A lumped model without
+        tooth geometry always runs with constant geometry and constant stiffness.
+    steps_per_mesh_period : int
+        Time steps per mesh period; dt = T_mesh / steps_per_mesh_period.
+    kernel : {"numba", "numpy"}
+        The compiled kernel, or the readable dense numpy reference.
+    tol : float
+        Convergence of the fixed point: mesh-force residual below ``tol`` times the
+        nominal mesh force (at least 1e-6 N).
+    relaxation : float
+        Relaxation factor of the fixed point (halved after 8 iterations).
+    max_iter : int
+        Iterations per step before the stepper fails.
+    record_every : int
+        Keep every ``record_every``-th step (t, DOFs, forces, contact lengths) for
+        studies; 0 keeps nothing.
+    record_capacity : int
+        Size of the record buffer (rows).
+    """
+
+    def __init__(self, model: Model, geometry: str = "varying",
+                 steps_per_mesh_period: int = 24, kernel: str = "numba", tol: float = 1e-6,
+                 relaxation: float = 1.0, max_iter: int = 50, record_every: int = 0,
+                 record_capacity: int = 0):
+        if geometry not in GEOMETRIES:
+            raise ValueError(f"geometry must be one of {GEOMETRIES}, got {geometry!r}")
+        if kernel not in KERNELS:
+            raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
+        if not (isinstance(steps_per_mesh_period, int) and steps_per_mesh_period >= 4):
+            raise ValueError(f"steps_per_mesh_period must be an integer >= 4, got "
+                             f"{steps_per_mesh_period!r}")
+        if not 0 < relaxation <= 1:
+            raise ValueError(f"relaxation must be in (0, 1], got {relaxation!r}")
+        self.model = model
+        self.kernel = kernel
+        self.steps_per_mesh_period = steps_per_mesh_period
+        self.tol = tol
+        self.relaxation = relaxation
+        self.max_iter = max_iter
+        self.has_teeth = model.geometry is not None
+        self.geometry = geometry if self.has_teeth else "constant"
+        n = model.n_planets
+        self._n = n
+        self._m = mass_diagonal(model)
+        self._kb = bearing_stiffness(model)
+        self._kbar = mean_stiffness_matrix(model)
+        self._a, self._b = rayleigh_coefficients(model)
+        self._d = gyroscopic(model)
+        self._l = centrifugal(model)
+        self._k_mean = mean_mesh_stiffness(model)
+        # highest natural frequency bounds the step when there is no mesh period
+        lam = np.linalg.eigvals(self._kbar / self._m[:, None]).real
+        self._f_max = math.sqrt(max(lam.max(), 1.0)) / (2 * math.pi)
+        self._flags = 0
+        self._gp = np.zeros(14)
+        self.params = None
+        if self.has_teeth:
+            self.params = p = mesh_params(model)
+            self._flags |= kernels.FLAG_TIME_VARYING_K
+            self._gp[:] = [*p.rb, *p.ra, p.pitch, p.width, p.tan_bb, p.cos_bb, p.flank_sun,
+                           p.flank_ring, *p.k0]
+        if self.geometry == "varying":
+            self._flags |= kernels.FLAG_VARYING
+        self._w_val, self._w_idx, self._line_cache = self._nominal_operator()
+        self._ref = (ReferenceStep(model, self.params, self.geometry == "varying",
+                                   self.has_teeth) if kernel == "numpy" else None)
+        self._rec_every = int(record_every)
+        self._rec = np.zeros((int(record_capacity), 1 + model.ndof + 4 * n))
+        self._cache_key = None
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self, t: float = 0.0) -> None:
+        """Forget the dynamic state; the next ``advance`` starts from the static solution.
+
+        Parameters
+        ----------
+        t : float
+            Model time to restart from [s].
+        """
+        self.x = np.zeros(self.model.ndof)
+        self.v = np.zeros(self.model.ndof)
+        self.acc = np.zeros(self.model.ndof)
+        self._state = np.zeros(7)
+        self._state[0] = t
+        self.status = "ok"
+        self.message = ""
+        self._initialised = False
+        self._snap = np.zeros((2 * self._n, 4))
+        self._torque_time = 0.0
+        self.window_stats(reset=True)
+        self._state[5] = 0
+
+    @property
+    def t(self) -> float:
+        """Model time [s]."""
+        return float(self._state[0])
+
+    @property
+    def nstep(self) -> int:
+        """Time steps taken since construction or the last reset."""
+        return int(self._state[4])
+
+    @property
+    def niter(self) -> int:
+        """Fixed-point iterations (linear solves) since construction or the last reset."""
+        return int(self._state[3])
+
+    @property
+    def rigid_angles(self) -> tuple[float, float]:
+        """Rigid-body angles of sun and ring relative to the carrier frame [rad]."""
+        return float(self._state[1]), float(self._state[2])
+
+    def time_step(self, sun_speed: float) -> float:
+        """Target time step at a sun speed [s]."""
+        f = self.model.mesh_frequency(sun_speed) if self.has_teeth else None
+        if not f:
+            f = self._f_max / 5.0 if not self.has_teeth else 0.0
+        return 1.0 / (f * self.steps_per_mesh_period) if f else math.inf
+
+    # --------------------------------------------------------------- stepping
+    def advance(self, interval: float, sun_speed: float, torque: float) -> None:
+        """Advance the model time by ``interval`` under constant input speed and torque.
+
+        Parameters
+        ----------
+        interval : float
+            Model time to simulate [s], > 0.
+        sun_speed : float
+            Absolute sun (input shaft) speed [rad/s], >= 0.
+        torque : float
+            Input torque on the sun [N m], >= 0.
+
+        Raises
+        ------
+        ValueError
+            Non-finite or negative inputs.
+        StepperError
+            The stepper failed (now or earlier, until ``reset``); see ``message``.
+        """
+        for name, value in (("interval", interval), ("sun_speed", sun_speed),
+                            ("torque", torque)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite, non-negative number, got "
+                                 f"{value!r}")
+        if interval == 0:
+            return
+        if self.status != "ok":
+            raise StepperError(f"the stepper has failed ({self.message}); call reset()")
+        omega_c, w_sun, w_ring = self.model.speeds(float(sun_speed))
+        if not self._initialised:
+            self._initialise(float(torque), omega_c)
+        dt_target = self.time_step(sun_speed)
+        nsteps = max(1, math.ceil(interval / dt_target - 1e-9))
+        dt = interval / nsteps
+        a_inv, a_mat, c_tot, f_ext = self._operators(dt, omega_c, float(torque))
+        tol_force = max(self.tol * self.model.nominal_mesh_force(max(torque, 1e-9)), 1e-6)
+        if self._ref is None:
+            code = kernels.run_steps(
+                nsteps, dt, self._state, self.x, self.v, self.acc, a_inv, c_tot, self._m,
+                f_ext, self._flags, self._n, self.model.psi, self.model.base_radius["carrier"],
+                self.model.error_radial, self.model.error_tangential, self.model.separation,
+                self._gp, self._k_mean, self._w_val, self._w_idx, self._line_cache, w_sun,
+                w_ring, tol_force, self.relaxation, self.max_iter, self._stats, self._snap,
+                self._rec, self._rec_every)
+        else:
+            code = self._run_reference(nsteps, dt, a_mat, c_tot, f_ext, w_sun, w_ring,
+                                       tol_force)
+        self._torque_time += torque * nsteps * dt
+        if code:
+            self.status = "failed"
+            self.message = ({1: f"the fixed-point iteration did not converge in "
+                                f"{self.max_iter} iterations at t = {self.t:.6f} s",
+                             2: f"the state became non-finite at t = {self.t:.6f} s"}[code])
+            raise StepperError(self.message)
+
+    def _initialise(self, torque: float, omega_c: float) -> None:
+        if torque > 0:
+            self.x = solve_static(self.model, torque, carrier_speed=omega_c).x.copy()
+        self._initialised = True
+
+    def _operators(self, dt: float, omega_c: float, torque: float):
+        key = (dt, omega_c, torque)
+        if key != self._cache_key:
+            b, g = kernels.NEWMARK_BETA, kernels.NEWMARK_GAMMA
+            c_tot = self._a * np.diag(self._m) + self._b * self._kbar
+            k_eff = self._kb.copy()
+            f_ext = torque_vector(self.model, torque)
+            if omega_c:
+                c_tot = c_tot + 2 * omega_c * self._d
+                k_eff -= omega_c ** 2 * self._l
+                f_ext = f_ext + centrifugal_forcing(self.model, omega_c)
+            a_mat = k_eff + np.diag(self._m) / (b * dt * dt) + g / (b * dt) * c_tot
+            self._ops = (np.linalg.inv(a_mat), a_mat, np.ascontiguousarray(c_tot), f_ext)
+            self._cache_key = key
+        return self._ops
+
+    def _nominal_operator(self):
+        """Sparse rows of the errorless structural vectors and the constant line data."""
+        n = self._n
+        model = self.model
+        w_val = np.zeros((2 * n, 6))
+        w_idx = np.zeros((2 * n, 6), dtype=np.int64)
+        cache = np.zeros((2 * n, 4))
+        rb = model.base_radius
+        cb = model.cos_beta_b
+        sun_xy, ring_xy, px, py, _ = planet_centres(model, None, with_errors=False)
+        for j in range(n):
+            p = body_index("planet", j)
+            for m, c0, phi, rbg, sign in (
+                    (j, body_index("sun"), model.psi[j] - model.alpha_sun, rb["sun"], 1.0),
+                    (n + j, body_index("ring"), model.psi[j] + model.alpha_ring, rb["ring"],
+                     -1.0)):
+                d = model.psi[j] - phi
+                w_idx[m] = [c0, c0 + 1, c0 + 2, p, p + 1, p + 2]
+                w_val[m] = np.array([-math.sin(phi), math.cos(phi), rbg, -math.sin(d),
+                                     -math.cos(d), sign * rb["planet"]]) * cb
+                if self.params is not None:
+                    internal = m >= n
+                    c = ring_xy if internal else sun_xy
+                    k = 2 if internal else 0
+                    out = line_geometry(internal, c[0], c[1], px[j], py[j], self.params.rb[k],
+                                        self.params.rb[1], self.params.ra[k],
+                                        self.params.ra[1])
+                    cache[m] = out[0], out[2], out[3], out[4]
+        return w_val, w_idx, cache
+
+    def _run_reference(self, nsteps, dt, a_mat, c_tot, f_ext, w_sun, w_ring, tol_force):
+        st = self._state
+        ref = self._ref
+        for _ in range(nsteps):
+            th_s, th_r = st[1] + w_sun * dt, st[2] + w_ring * dt
+            try:
+                it, force, defl, length = ref.step(
+                    dt, self.x, self.v, self.acc, a_mat, c_tot, self._m, f_ext, th_s, th_r,
+                    tol_force, self.relaxation, self.max_iter)
+            except RuntimeError:
+                st[3] += self.max_iter
+                return 1
+            if not np.all(np.isfinite(self.x)):
+                return 2
+            st[0] += dt
+            st[1], st[2] = th_s, th_r
+            st[3] += it
+            st[4] += 1
+            s = self._stats
+            s[:, 0] = np.maximum(s[:, 0], force)
+            s[:, 1] = np.minimum(s[:, 1], force)
+            s[:, 2] += force
+            s[:, 3] += length
+            s[:, 4] += force <= 0
+            s[0, 5] += 1
+            _, w, _ = ref.operator(self.x, th_s, th_r)
+            self._snap[:] = np.column_stack([force, defl, w @ self.v, length])
+            if self._rec_every and int(st[4]) % self._rec_every == 0 and st[5] < len(self._rec):
+                r = int(st[5])
+                self._rec[r] = np.concatenate([[st[0]], self.x, force, length])
+                st[5] += 1
+        return 0
+
+    # ---------------------------------------------------------------- outputs
+    def snapshot(self) -> Snapshot:
+        """Instantaneous mesh values at the current model time."""
+        s = self._snap
+        return Snapshot(self.t, s[:, 0].copy(), s[:, 1].copy(), s[:, 2].copy(),
+                        s[:, 3].copy(), s[:, 0] > 0)
+
+    def window_stats(self, reset: bool = True) -> WindowStats:
+        """Statistics since the last window reset (max/min force and DLR, shares, Kγ).
+
+        Parameters
+        ----------
+        reset : bool
+            Start a new window after reading this one.
+        """
+        n = self._n
+        if not hasattr(self, "_stats"):
+            self._stats = np.zeros((2 * n, 6))
+        s = self._stats
+        count = int(s[0, 5])
+        duration = self.t - getattr(self, "_window_t0", self.t)
+        mean_torque = self._torque_time / duration if duration > 0 else 0.0
+        if count:
+            mean = s[:, 2] / count
+            total = mean[:n].sum()
+            share = mean[:n] / total if total > 0 else np.full(n, np.nan)
+            nominal = self.model.nominal_mesh_force(mean_torque) if mean_torque > 0 else np.nan
+            width = self.params.width / self.params.cos_bb if self.params else np.nan
+            out = WindowStats(duration, count, s[:, 0].copy(), s[:, 1].copy(), mean,
+                              s[:, 0] / nominal, s[:, 1] / nominal, share,
+                              float(n * np.max(share)), s[:, 4] > 0,
+                              s[:, 3] / count / width, mean_torque)
+        else:
+            nan = np.full(2 * n, np.nan)
+            out = WindowStats(0.0, 0, nan, nan, nan, nan, nan, np.full(n, np.nan), math.nan,
+                              np.zeros(2 * n, bool), nan, 0.0)
+        if reset:
+            s[:, 0] = -np.inf
+            s[:, 1] = np.inf
+            s[:, 2:] = 0.0
+            self._window_t0 = self.t
+            self._torque_time = 0.0
+        return out
+
+    def records(self, clear: bool = True) -> dict[str, np.ndarray]:
+        """Recorded steps (see ``record_every``): t, x, force, contact_length."""
+        r = int(self._state[5])
+        nd, nm = self.model.ndof, 2 * self._n
+        rec = self._rec[:r]
+        out = {"t": rec[:, 0].copy(), "x": rec[:, 1:1 + nd].copy(),
+               "force": rec[:, 1 + nd:1 + nd + nm].copy(),
+               "contact_length": rec[:, 1 + nd + nm:].copy()}
+        if clear:
+            self._state[5] = 0
+        return out
