@@ -300,7 +300,12 @@ class TwinRunner:
     def _simulate(self, to_ns: int) -> bool:
         interval_s = (to_ns - self._t_ns) * 1e-9
         t0 = self._clock()
-        self.stepper.advance(interval_s, self._value[SPEED], self._value[TORQUE])
+        try:
+            self.stepper.advance(interval_s, self._value[SPEED], self._value[TORQUE])
+        except Exception as exc:        # StepperError, or anything a failing model raises
+            if self.stepper.status != 'failed':
+                self.stepper.status = 'failed'
+                self.stepper.message = f'{type(exc).__name__}: {exc}'
         spent = self._clock() - t0
         self._t_ns = to_ns
         self.counters.model_s += interval_s

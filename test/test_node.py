@@ -132,6 +132,18 @@ def test_bad_inputs_are_refused_counted_and_reported(sim, speed, torque, channel
     assert len(run.driver.received['mesh_forces']) > 30
 
 
+def test_zero_torque_publishes_no_nan_and_is_not_an_alarm(sim):
+    run = sim(statistics_window_s=0.1)
+    run.run(T0, T0 + 300 * MS, 10 * MS, speed=50.0, torque=0.0)
+    run.settle()
+    got = run.driver.received
+    assert got['mesh_forces'] and all(_finite(m) for m in got['mesh_forces'])
+    assert got['load_sharing'] and all(_finite(m) for m in got['load_sharing'])
+    diag = run.driver.latest_diagnostics()
+    assert diag[dg.LOAD_SHARING].level == bytes([dg.OK])
+    assert 'no load' in diag[dg.LOAD_SHARING].message
+
+
 def test_backwards_time_jump_restarts_the_twin(sim):
     run = sim(statistics_window_s=0.1)
     t = run.run(T0, T0 + 300 * MS, 10 * MS, speed=50.0, torque=200.0)

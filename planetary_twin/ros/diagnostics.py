@@ -55,8 +55,6 @@ class Status:
 
 
 def _grade(value: float, warn: float, error: float) -> int:
-    if not math.isfinite(value):
-        return ERROR
     if value >= error:
         return ERROR
     if value >= warn:
@@ -115,6 +113,9 @@ def _load_sharing(window, n_planets: int, th: Thresholds) -> Status:
         return _no_data(LOAD_SHARING)
     kgamma = float(window.stats.kgamma)
     share = [float(s) for s in window.stats.planet_share]
+    if not math.isfinite(kgamma) or not all(math.isfinite(s) for s in share):
+        return Status(LOAD_SHARING, OK, 'no load transmitted in the window (Kgamma undefined)',
+                      [('kgamma', 'nan')])
     level = _grade(kgamma, th.kgamma_warn, th.kgamma_error)
     values = [('kgamma', _fmt(kgamma))]
     values += [(f'planet_{j + 1}_share', _fmt(s)) for j, s in enumerate(share)]
@@ -129,6 +130,9 @@ def _dynamic_load(window, mesh_names, th: Thresholds) -> Status:
     if window is None:
         return _no_data(DYNAMIC_LOAD)
     dlr = [float(x) for x in window.stats.max_dlr]
+    if not any(math.isfinite(x) for x in dlr):
+        return Status(DYNAMIC_LOAD, OK, 'no load transmitted in the window (ratio undefined)',
+                      [('max_dynamic_load_ratio', 'nan')])
     finite = [x if math.isfinite(x) else -math.inf for x in dlr]
     worst = max(range(len(dlr)), key=lambda m: finite[m])
     level = _grade(dlr[worst], th.max_dlr_warn, th.max_dlr_error)

@@ -19,6 +19,8 @@ Topic layouts (see docs/node.md and msg_schemas/topics.md):
 ``load_sharing`` (sensor_msgs/JointState)
     names ``planet_1..N`` and ``kgamma``; effort = mean share of the transmitted load
     over the window (1/N each when perfect) and Kγ; position and velocity empty.
+    A window that transmitted no load (zero torque) has undefined shares: all
+    entries are then 0.0 (no NaN is ever published).
 """
 
 from __future__ import annotations

@@ -44,6 +44,15 @@ def _descriptor(p: params.Param) -> ParameterDescriptor:
     return d
 
 
+def _warm_up(stepper) -> None:
+    """Run one short step so that compiling the kernel does not delay the first tick."""
+    try:
+        stepper.advance(1e-4, 100.0, 100.0)
+    except Exception:               # a failure here shows again, reported, at run time
+        pass
+    stepper.reset()
+
+
 class TwinNode(Node):
     """Digital twin of a planetary gearbox, driven by speed and torque topics.
 
@@ -73,6 +82,7 @@ class TwinNode(Node):
             raise ValueError(f'invalid parameters: {reason}')
         self.model, stepper = build_twin(v['config_file'], v['geometry'])
         self.mesh_names = list(self.model.mesh_names)
+        _warm_up(stepper)
         self.runner = TwinRunner(stepper, v['statistics_window_s'])
         self.monitors = {
             SPEED: InputMonitor(v['input_speed_topic'], 'rad/s', v['max_speed_rad_s'],
