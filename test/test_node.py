@@ -141,7 +141,8 @@ def test_zero_torque_publishes_no_nan_and_is_not_an_alarm(sim):
     assert got['load_sharing'] and all(_finite(m) for m in got['load_sharing'])
     diag = run.driver.latest_diagnostics()
     assert diag[dg.LOAD_SHARING].level == bytes([dg.OK])
-    assert 'no load' in diag[dg.LOAD_SHARING].message
+    assert 'not graded' in diag[dg.LOAD_SHARING].message
+    assert diag[dg.DYNAMIC_LOAD].level == bytes([dg.OK])
 
 
 def test_backwards_time_jump_restarts_the_twin(sim):

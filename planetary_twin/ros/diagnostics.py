@@ -36,12 +36,16 @@ class Thresholds:
     max_dlr_warn, max_dlr_error : float
         Largest dynamic load ratio (max dynamic mesh force / nominal static force) of
         any mesh in the window at or above which the dynamic load item is WARN / ERROR.
+    min_torque_nm : float
+        Below this mean input torque in the window [N m] load sharing and dynamic load
+        are not graded (OK, "not graded"): the shares of an unloaded set say nothing.
     """
 
     kgamma_warn: float = 1.15
     kgamma_error: float = 1.3
     max_dlr_warn: float = 1.5
     max_dlr_error: float = 2.0
+    min_torque_nm: float = 1.0
 
 
 @dataclass
@@ -108,11 +112,22 @@ def _no_data(name: str) -> Status:
     return Status(name, STALE, 'no statistics yet (waiting for inputs)')
 
 
+def _low_torque(window, th: Thresholds) -> str:
+    torque = getattr(window.stats, 'mean_torque', None)
+    if torque is not None and math.isfinite(torque) and torque < th.min_torque_nm:
+        return (f'not graded: mean input torque {torque:.3g} N m below '
+                f'{th.min_torque_nm:g} N m')
+    return ''
+
+
 def _load_sharing(window, n_planets: int, th: Thresholds) -> Status:
     if window is None:
         return _no_data(LOAD_SHARING)
     kgamma = float(window.stats.kgamma)
     share = [float(s) for s in window.stats.planet_share]
+    low = _low_torque(window, th)
+    if low:
+        return Status(LOAD_SHARING, OK, low, [('kgamma', _fmt(kgamma))])
     if not math.isfinite(kgamma) or not all(math.isfinite(s) for s in share):
         return Status(LOAD_SHARING, OK, 'no load transmitted in the window (Kgamma undefined)',
                       [('kgamma', 'nan')])
@@ -130,6 +145,9 @@ def _dynamic_load(window, mesh_names, th: Thresholds) -> Status:
     if window is None:
         return _no_data(DYNAMIC_LOAD)
     dlr = [float(x) for x in window.stats.max_dlr]
+    low = _low_torque(window, th)
+    if low:
+        return Status(DYNAMIC_LOAD, OK, low, [])
     if not any(math.isfinite(x) for x in dlr):
         return Status(DYNAMIC_LOAD, OK, 'no load transmitted in the window (ratio undefined)',
                       [('max_dynamic_load_ratio', 'nan')])

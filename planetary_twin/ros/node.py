@@ -131,7 +131,8 @@ class TwinNode(Node):
     def _thresholds(self) -> diagnostics.Thresholds:
         v = self._values
         return diagnostics.Thresholds(v['kgamma_warn'], v['kgamma_error'],
-                                      v['max_dlr_warn'], v['max_dlr_error'])
+                                      v['max_dlr_warn'], v['max_dlr_error'],
+                                      v['min_alarm_torque_nm'])
 
     def _on_set_parameters(self, changes) -> SetParametersResult:
         new = dict(self._values)

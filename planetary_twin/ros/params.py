@@ -83,6 +83,9 @@ PARAMETERS = (
           'Max dynamic load ratio at or above which dynamic load is WARN [-]', 0.0, 1000.0),
     Param('max_dlr_error', 2.0,
           'Max dynamic load ratio at or above which dynamic load is ERROR [-]', 0.0, 1000.0),
+    Param('min_alarm_torque_nm', 1.0,
+          'Below this mean input torque load sharing and dynamic load are not graded '
+          '[N m]', 0.0, 1.0e7),
     Param('recording_path', '',
           'MCAP file (path ending in .mcap) or rosbag2 bag directory (any other path, must '
           'not exist) to record inputs and outputs to; empty = no recording',
