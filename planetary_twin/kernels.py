@@ -100,8 +100,27 @@ def _geometry(x, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx
 
 
 @njit(cache=True)
-def _solve(a_inv, rhs, kk, w_val, w_idx, z_cols, cap, y, out):
-    """out = (A + Σ kk_m W_m W_mᵀ)⁻¹ rhs by Woodbury; W rows sparse (6 entries)."""
+def _prepare(a_inv, w_val, w_idx, z_cols, s_mat):
+    """Z_m = A⁻¹ W_m (columns) and S_ab = W_a · Z_b for the sparse rows W (6 entries)."""
+    ndof = a_inv.shape[0]
+    nm = w_val.shape[0]
+    for m in range(nm):
+        for i in range(ndof):
+            s = 0.0
+            for q in range(6):
+                s += a_inv[i, w_idx[m, q]] * w_val[m, q]
+            z_cols[m, i] = s
+    for a in range(nm):
+        for b in range(nm):
+            s = 0.0
+            for q in range(6):
+                s += w_val[a, q] * z_cols[b, w_idx[a, q]]
+            s_mat[a, b] = s
+
+
+@njit(cache=True)
+def _solve(a_inv, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, out):
+    """out = (A + Σ kk_m W_m W_mᵀ)⁻¹ rhs by Woodbury, with Z and S from _prepare."""
     ndof = rhs.shape[0]
     nm = kk.shape[0]
     for i in range(ndof):
@@ -109,23 +128,13 @@ def _solve(a_inv, rhs, kk, w_val, w_idx, z_cols, cap, y, out):
         for c in range(ndof):
             s += a_inv[i, c] * rhs[c]
         y[i] = s
-    # columns Z_m = A^-1 W_m
-    for m in range(nm):
-        for i in range(ndof):
-            s = 0.0
-            for q in range(6):
-                s += a_inv[i, w_idx[m, q]] * w_val[m, q]
-            z_cols[m, i] = s
-    # capacitance system (I + K S) z = K W y, S_ab = W_a . Z_b
+    # capacitance system (I + K S) z = K W y
     for a in range(nm):
         wy = 0.0
         for q in range(6):
             wy += w_val[a, q] * y[w_idx[a, q]]
         for b in range(nm):
-            s = 0.0
-            for q in range(6):
-                s += w_val[a, q] * z_cols[b, w_idx[a, q]]
-            cap[a, b] = kk[a] * s
+            cap[a, b] = kk[a] * s_mat[a, b]
         cap[a, a] += 1.0
         cap[a, nm] = kk[a] * wy
     # Gaussian elimination with partial pivoting on the (nm x nm+1) augmented system
@@ -197,7 +206,11 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, c_tot, m_diag, f_ext, flags, 
     xg = np.empty(ndof)
     y = np.empty(ndof)
     z_cols = np.empty((nm, ndof))
+    s_mat = np.empty((nm, nm))
     cap = np.empty((nm, nm + 1))
+    varying = (flags & FLAG_VARYING) != 0
+    if not varying:
+        _prepare(a_inv, w_val, w_idx, z_cols, s_mat)
     kst = np.empty(nm)
     kk = np.empty(nm)
     length = np.empty(nm)
@@ -234,7 +247,9 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, c_tot, m_diag, f_ext, flags, 
                 if kk[m] != 0.0:
                     for q in range(6):
                         rhs[w_idx[m, q]] += kk[m] * sep[m] * w_val[m, q]
-            _solve(a_inv, rhs, kk, w_val, w_idx, z_cols, cap, y, xg)
+            if varying:
+                _prepare(a_inv, w_val, w_idx, z_cols, s_mat)
+            _solve(a_inv, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, xg)
             if it > 8:
                 omega = 0.5 * relax      # contact chatter: under-relax
             for i in range(ndof):
@@ -246,8 +261,9 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, c_tot, m_diag, f_ext, flags, 
                 for q in range(6):
                     s += w_val[m, q] * xi[w_idx[m, q]]
                 force[m] = kk[m] * (s - sep[m])
-            _geometry(xi, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx,
-                      kst, length, line_cache)
+            if varying:   # constant geometry: k depends on time only, W not at all
+                _geometry(xi, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val,
+                          w_idx, kst, length, line_cache)
             _deflections(xi, w_val, w_idx, sep, defl)
             res = 0.0
             for m in range(nm):

@@ -96,7 +96,7 @@ class Stepper:
     """
 
     def __init__(self, model: Model, geometry: str = "varying",
-                 steps_per_mesh_period: int = 24, kernel: str = "numba", tol: float = 1e-6,
+                 steps_per_mesh_period: int = 24, kernel: str = "numba", tol: float = 1e-5,
                  relaxation: float = 1.0, max_iter: int = 50, record_every: int = 0,
                  record_capacity: int = 0):
         if geometry not in GEOMETRIES:
