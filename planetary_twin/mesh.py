@@ -212,8 +212,8 @@ def mesh_state(model: Model, params: MeshParams, theta_sun: float, theta_ring: f
         sun, ring, px, py, _ = planet_centres(model, None, with_errors=False)
     rb_s, rb_p, rb_r = params.rb
     ra_s, ra_p, ra_r = params.ra
-    out = {k: np.empty(2 * n) for k in ("phi", "alpha", "length", "stiffness", "s_start",
-                                         "s_end")}
+    keys = ("phi", "alpha", "length", "stiffness", "s_start", "s_end")
+    out = {k: np.empty(2 * n) for k in keys}
     for j in range(n):
         for m, internal, c, rb_g, ra_g, flank, theta, k0 in (
                 (j, False, sun, rb_s, ra_s, params.flank_sun, theta_sun, params.k0[0]),
