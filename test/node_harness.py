@@ -131,7 +131,9 @@ class SimTimeRun:
         assert spin_until(executor, lambda: subscribed(d, '/clock')
                           and subscribed(d, twin.monitors['speed'].name)
                           and subscribed(d, twin.monitors['torque'].name)
-                          and d.count_publishers('mesh_forces') > 0)
+                          and d.count_publishers('mesh_forces') > 0
+                          and all(p.get_subscription_count() > 0
+                                  for p in twin._pubs.values()))
 
     def step(self, t_ns: int, speed: float | None, torque: float | None) -> None:
         """Set the clock to ``t_ns``, then deliver one sample of each given input."""
@@ -163,8 +165,12 @@ class SimTimeRun:
 
     def settle(self) -> None:
         """Spin until the driver has received what the twin published so far."""
+        keys = {'mesh_forces': 'mesh_forces', 'mesh_forces_max': 'mesh_forces/max',
+                'load_sharing': 'load_sharing', 'diagnostics': 'diagnostics'}
+
         def caught_up():
-            return len(self.driver.received['mesh_forces']) >= self.twin.runner.counters.ticks
+            return all(len(self.driver.received[topic]) >= self.twin.published[key]
+                       for key, topic in keys.items())
         spin_until(self.executor, caught_up, timeout_s=5.0)
 
 

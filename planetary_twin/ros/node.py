@@ -105,6 +105,8 @@ class TwinNode(Node):
             'load_sharing': (v['load_sharing_topic'], JointState),
             'diagnostics': (v['diagnostics_topic'], DiagnosticArray)}
         self._pubs = {}
+        #: Messages published so far, per output ('mesh_forces', ..., 'diagnostics').
+        self.published = dict.fromkeys(topics, 0)
         for key, (topic, msg_type) in topics.items():
             self._pubs[key] = self.create_publisher(msg_type, topic, OUTPUT_QOS)
         for channel, topic in ((SPEED, v['input_speed_topic']),
@@ -263,6 +265,7 @@ class TwinNode(Node):
     def _publish(self, key: str, data: bytes, now_ns: int) -> None:
         pub = self._pubs[key]
         pub.publish(data)
+        self.published[key] += 1
         type_name = (messages.DIAGNOSTIC_ARRAY if key == 'diagnostics'
                      else messages.JOINT_STATE)
         self.recording.write(pub.topic_name, type_name, data, now_ns)
