@@ -242,3 +242,44 @@ def test_bad_start_up_parameters_are_refused():
     finally:
         rclpy.try_shutdown(context=context)
         remove_new_shm(before)
+
+
+def test_example_parameter_file_lists_every_parameter_with_its_default():
+    from pathlib import Path
+    import yaml
+    from planetary_twin.ros.params import PARAMETERS
+    path = Path(__file__).resolve().parent.parent / 'config' / 'node_params.yaml'
+    values = yaml.safe_load(path.read_text())['planetary_twin']['ros__parameters']
+    assert values == {p.name: p.default for p in PARAMETERS}
+    assert all(type(values[p.name]) is type(p.default) for p in PARAMETERS)
+
+
+def test_node_starts_with_the_example_parameter_file():
+    from pathlib import Path
+    path = Path(__file__).resolve().parent.parent / 'config' / 'node_params.yaml'
+    before = shm_segments()
+    context = rclpy.Context()
+    from node_harness import DOMAIN_ID
+    rclpy.init(context=context, domain_id=DOMAIN_ID,
+               args=['twin', '--ros-args', '--params-file', str(path), '-p',
+                     'output_rate_hz:=50.0'])
+    try:
+        twin = TwinNode(context=context)
+        assert twin.get_parameter('output_rate_hz').value == 50.0
+        assert twin.get_parameter('geometry').value == 'varying'
+        twin.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+        remove_new_shm(before)
+
+
+def test_launch_file_names_the_installed_executable_and_parameter_file():
+    import ast
+    from pathlib import Path
+    root = Path(__file__).resolve().parent.parent
+    text = (root / 'launch' / 'twin.launch.py').read_text()
+    tree = ast.parse(text)
+    names = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+    assert 'generate_launch_description' in names
+    assert "executable='node'" in text and "'node_params.yaml'" in text
+    assert (root / 'config' / 'node_params.yaml').exists()

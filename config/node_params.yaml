@@ -1,0 +1,56 @@
+# Parameters of the planetary_twin node (ros2 run planetary_twin node --ros-args
+#   --params-file config/node_params.yaml). Every parameter with its default;
+# see docs/node.md. Doubles are written with a decimal point: a double parameter
+# given an integer is refused.
+planetary_twin:
+  ros__parameters:
+    # Gearbox YAML config; empty = the bundled default config
+    config_file: ""
+    # Mesh geometry hypothesis: constant | varying
+    geometry: "varying"
+    # Sun (input shaft) speed input, std_msgs/Float64 [rad/s]
+    input_speed_topic: "input_speed"
+    # Input torque on the sun, std_msgs/Float64 [N m]
+    input_torque_topic: "input_torque"
+    # Instantaneous mesh deflections, rates and forces (sensor_msgs/JointState)
+    mesh_forces_topic: "mesh_forces"
+    # Window max/min dynamic load ratio and max force (sensor_msgs/JointState)
+    mesh_forces_max_topic: "mesh_forces/max"
+    # Window planet load shares and Kgamma (sensor_msgs/JointState)
+    load_sharing_topic: "load_sharing"
+    # diagnostic_msgs/DiagnosticArray output
+    diagnostics_topic: "/diagnostics"
+    # hardware_id of the diagnostic statuses
+    hardware_id: "planetary_gearbox"
+    # Rate of mesh_forces, on the node clock [Hz]
+    output_rate_hz: 100.0
+    # Length of the statistics windows (max, load sharing, diagnostics) [s]
+    statistics_window_s: 1.0
+    # Share of the wall time between two output ticks (at least one output period, at most 0.5 s) the model may compute per tick [-]
+    max_compute_fraction: 0.8
+    # When the model cannot keep up, skip ahead to the latest input and count the skipped model time as lag; false: simulate everything even if the twin falls behind the clock (deterministic, for tests)
+    skip_ahead: true
+    # Largest accepted input speed [rad/s]
+    max_speed_rad_s: 3000.0
+    # Largest accepted input torque [N m]
+    max_torque_nm: 5000.0
+    # An input silent for longer than this is STALE in diagnostics [s]
+    staleness_timeout_s: 0.5
+    # Kgamma at or above which load sharing is WARN [-]
+    kgamma_warn: 1.15
+    # Kgamma at or above which load sharing is ERROR [-]
+    kgamma_error: 1.3
+    # Max dynamic load ratio at or above which dynamic load is WARN [-]
+    max_dlr_warn: 1.5
+    # Max dynamic load ratio at or above which dynamic load is ERROR [-]
+    max_dlr_error: 2.0
+    # Below this mean input torque load sharing and dynamic load are not graded [N m]
+    min_alarm_torque_nm: 1.0
+    # MCAP file (path ending in .mcap) or rosbag2 bag directory (any other path, must not exist) to record inputs and outputs to; empty = no recording
+    recording_path: ""
+    # Start a new MCAP file beyond this size [MB] (bag directory only); 0 = never
+    recording_split_size_mb: 0.0
+    # Start a new MCAP file after this duration [s] (bag directory only); 0 = never
+    recording_split_duration_s: 0.0
+    # MCAP chunk compression: none | zstd | lz4
+    recording_compression: "none"
