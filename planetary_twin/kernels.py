@@ -34,24 +34,29 @@ except ImportError:  # pragma: no cover
 __all__ = ["run_steps", "HAVE_NUMBA", "NEWMARK_BETA", "NEWMARK_GAMMA",
            "FLAG_VARYING", "FLAG_TIME_VARYING_K"]
 
+# Floating-point reassociation lets LLVM vectorise the dot products; NaN and infinity
+# semantics are kept (no "nnan"/"ninf") so that a diverging state is still detected.
+_FAST = {"reassoc", "nsz", "arcp", "contract"}
+
 NEWMARK_BETA = 0.25
 NEWMARK_GAMMA = 0.5
 FLAG_VARYING = 1            # geometry follows the centres
 FLAG_TIME_VARYING_K = 2     # contact-line stiffness (else constant mean stiffness)
 
 _contact_length = njit(cache=True)(mesh.contact_length)
-_line_geometry = njit(cache=True)(mesh.line_geometry)
 _line_position = njit(cache=True)(mesh.line_position)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
 def _geometry(x, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx, kstiff,
               length, line_cache):
     """Mesh stiffness, contact length and (varying geometry) structural vectors at x.
 
     gp = [rb_s, rb_p, rb_r, ra_s, ra_p, ra_r, pitch, width, tan_bb, cos_bb, flank_s,
-    flank_r, k0_s, k0_r]. line_cache (2N, 4) holds phi, line, s_start, s_end of the
-    constant geometry (used when the geometry does not vary).
+    flank_r, k0_s, k0_r, tip_s, tip_p, tip_r] with tip = sqrt(ra² − rb²). line_cache
+    (2N, 4) holds phi, line, s_start, s_end of the constant geometry. The varying
+    branch is :func:`mesh.line_geometry` with the trigonometry done by vector algebra
+    (one sqrt for the distance, one for sin α', one atan2).
     """
     rb_s, rb_p, rb_r = gp[0], gp[1], gp[2]
     cb = gp[9]
@@ -60,25 +65,48 @@ def _geometry(x, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx
     for j in range(n):
         cps = math.cos(psi[j])
         sps = math.sin(psi[j])
+        if varying:
+            dr = ex[j] + x[9 + 3 * j]
+            dt = ey[j] + x[10 + 3 * j]
+            px = (rc + dr) * cps - dt * sps
+            py = (rc + dr) * sps + dt * cps
         for side in range(2):
             m = j + side * n
             internal = side == 1
             if varying:
-                dr = ex[j] + x[9 + 3 * j]
-                dt = ey[j] + x[10 + 3 * j]
-                px = (rc + dr) * cps - dt * sps
-                py = (rc + dr) * sps + dt * cps
                 if internal:
-                    cx, cy, rb_g, ra_g = x[3], x[4], rb_r, gp[5]
+                    dx = px - x[3]
+                    dy = py - x[4]
+                    rsum = rb_r - rb_p
                 else:
-                    cx, cy, rb_g, ra_g = x[6], x[7], rb_s, gp[3]
-                phi, alpha, line, s0, s1 = _line_geometry(internal, cx, cy, px, py, rb_g,
-                                                          rb_p, ra_g, gp[4])
-                d = psi[j] - phi
-                w_val[m, 0] = -math.sin(phi) * cb
-                w_val[m, 1] = math.cos(phi) * cb
-                w_val[m, 3] = -math.sin(d) * cb
-                w_val[m, 4] = -math.cos(d) * cb
+                    dx = px - x[6]
+                    dy = py - x[7]
+                    rsum = rb_s + rb_p
+                a = math.sqrt(dx * dx + dy * dy)
+                ux = dx / a
+                uy = dy / a
+                c = rsum / a
+                if c > 1.0:
+                    c = 1.0
+                sa = math.sqrt(1.0 - c * c)
+                line = a * sa
+                if internal:        # φ = ψ' + α'
+                    cphi = ux * c - uy * sa
+                    sphi = uy * c + ux * sa
+                    s0 = -gp[15]
+                    s1 = line - gp[16]
+                else:               # φ = ψ' − α'
+                    cphi = ux * c + uy * sa
+                    sphi = uy * c - ux * sa
+                    s0 = line - gp[15]
+                    s1 = gp[14]
+                phi = math.atan2(sphi, cphi)
+                sd = sps * cphi - cps * sphi       # sin(ψ − φ)
+                cd = cps * cphi + sps * sphi       # cos(ψ − φ)
+                w_val[m, 0] = -sphi * cb
+                w_val[m, 1] = cphi * cb
+                w_val[m, 3] = -sd * cb
+                w_val[m, 4] = -cd * cb
             else:
                 phi = line_cache[m, 0]
                 line = line_cache[m, 1]
@@ -99,17 +127,19 @@ def _geometry(x, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx
                 kstiff[m] = k_mean[m]
 
 
-@njit(cache=True)
-def _prepare(a_inv, w_val, w_idx, z_cols, s_mat):
+@njit(cache=True, fastmath=_FAST)
+def _prepare(a_inv, a_inv_t, w_val, w_idx, z_cols, s_mat):
     """Z_m = A⁻¹ W_m (columns) and S_ab = W_a · Z_b for the sparse rows W (6 entries)."""
     ndof = a_inv.shape[0]
     nm = w_val.shape[0]
-    for m in range(nm):
+    for m in range(nm):       # a_inv holds A⁻ᵀ: row r of it is column r of A⁻¹
         for i in range(ndof):
-            s = 0.0
-            for q in range(6):
-                s += a_inv[i, w_idx[m, q]] * w_val[m, q]
-            z_cols[m, i] = s
+            z_cols[m, i] = 0.0
+        for q in range(6):
+            wq = w_val[m, q]
+            r = w_idx[m, q]
+            for i in range(ndof):
+                z_cols[m, i] += a_inv_t[r, i] * wq
     for a in range(nm):
         for b in range(nm):
             s = 0.0
@@ -118,7 +148,7 @@ def _prepare(a_inv, w_val, w_idx, z_cols, s_mat):
             s_mat[a, b] = s
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
 def _solve(a_inv, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, out):
     """out = (A + Σ kk_m W_m W_mᵀ)⁻¹ rhs by Woodbury, with Z and S from _prepare."""
     ndof = rhs.shape[0]
@@ -168,7 +198,7 @@ def _solve(a_inv, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, out):
         out[i] = s
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
 def _deflections(x, w_val, w_idx, sep, defl):
     for m in range(defl.shape[0]):
         s = 0.0
@@ -177,16 +207,17 @@ def _deflections(x, w_val, w_idx, sep, defl):
         defl[m] = s - sep[m]
 
 
-@njit(cache=True)
-def run_steps(nsteps, dt, state, x, v, acc, a_inv, c_tot, m_diag, f_ext, flags, n, psi, rc,
-              ex, ey, sep, gp, k_mean, w_val, w_idx, line_cache, w_sun, w_ring, tol_force,
-              relax, max_iter, stats, snap, rec, rec_stride):
+@njit(cache=True, fastmath=_FAST)
+def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext, flags, n,
+              psi, rc, ex, ey, sep, gp, k_mean, w_val, w_idx, line_cache, w_sun, w_ring,
+              tol_force, relax, max_iter, stats, snap, rec, rec_stride, theta):
     """Advance ``nsteps`` Newmark steps of size ``dt``; returns 0, or a failure code.
 
     state = [t, theta_sun, theta_ring, n_iterations_total, n_steps_total, rec_count,
     worst_residual]; stats (2N, 6) accumulates max force, min force, sum force, sum
     contact length, contact-loss count, and (row 0, col 5) the step count; snap (2N, 4)
     receives force, deflection, deflection rate and contact length of the last step.
+    theta (1,) carries the estimated contraction rate of the fixed point across calls.
     Failure codes: 1 no convergence, 2 non-finite state.
     """
     ndof = x.shape[0]
@@ -210,7 +241,7 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, c_tot, m_diag, f_ext, flags, 
     cap = np.empty((nm, nm + 1))
     varying = (flags & FLAG_VARYING) != 0
     if not varying:
-        _prepare(a_inv, w_val, w_idx, z_cols, s_mat)
+        _prepare(a_inv, a_inv_t, w_val, w_idx, z_cols, s_mat)
     kst = np.empty(nm)
     kk = np.empty(nm)
     length = np.empty(nm)
@@ -248,22 +279,49 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, c_tot, m_diag, f_ext, flags, 
                     for q in range(6):
                         rhs[w_idx[m, q]] += kk[m] * sep[m] * w_val[m, q]
             if varying:
-                _prepare(a_inv, w_val, w_idx, z_cols, s_mat)
+                _prepare(a_inv, a_inv_t, w_val, w_idx, z_cols, s_mat)
             _solve(a_inv, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, xg)
             if it > 8:
                 omega = 0.5 * relax      # contact chatter: under-relax
-            for i in range(ndof):
-                xi[i] = xi[i] + omega * (xg[i] - xi[i])
-            # residual: mesh forces with the operator re-evaluated at the new iterate
-            # (same x) versus those the solve assumed
+            # force size of the correction, and the contact state it leads to
+            corr = 0.0
+            flip = False
             for m in range(nm):
                 s = 0.0
+                d = 0.0
                 for q in range(6):
                     s += w_val[m, q] * xi[w_idx[m, q]]
-                force[m] = kk[m] * (s - sep[m])
-            if varying:   # constant geometry: k depends on time only, W not at all
-                _geometry(xi, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val,
-                          w_idx, kst, length, line_cache)
+                    d += w_val[m, q] * xg[w_idx[m, q]]
+                dm = s + omega * (d - s) - sep[m]      # deflection at the new iterate
+                force[m] = kk[m] * dm                   # with the operator just used
+                if (dm > 0.0) != (kk[m] != 0.0):
+                    flip = True
+                c = kst[m] * abs(d - s)
+                if c > corr:
+                    corr = c
+            for i in range(ndof):
+                xi[i] = xi[i] + omega * (xg[i] - xi[i])
+            # Constant geometry: k depends on time only and W not at all, so the
+            # iteration has converged once the contact state is consistent. Varying:
+            # the residual is the change of the mesh forces when the operator is
+            # re-evaluated at the new iterate. Its evaluation is skipped when the
+            # contraction rate of earlier steps (theta, refreshed every 16 steps)
+            # predicts it below the tolerance (Hairer & Wanner's stopping test).
+            if not varying or (it == 1 and not flip and omega == 1.0
+                               and theta[0] * corr <= 0.5 * tol_force
+                               and int(state[4]) % 16 != 0):
+                if not flip:
+                    for m in range(nm):
+                        force_new[m] = force[m]
+                        defl[m] = force[m] / kk[m] if kk[m] != 0.0 else defl[m]
+                    if not varying:
+                        _deflections(xi, w_val, w_idx, sep, defl)
+                    converged = True
+                    break
+                _deflections(xi, w_val, w_idx, sep, defl)
+                continue
+            _geometry(xi, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val,
+                      w_idx, kst, length, line_cache)
             _deflections(xi, w_val, w_idx, sep, defl)
             res = 0.0
             for m in range(nm):
@@ -272,6 +330,8 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, c_tot, m_diag, f_ext, flags, 
                 r = abs(fm - force[m])
                 if r > res:
                     res = r
+            if it == 1 and corr > 0.0:
+                theta[0] = max(res / corr, 0.5 * theta[0])
             dx = 0.0      # non-zero only when under-relaxed
             for i in range(ndof):
                 dx = max(dx, abs(xg[i] - xi[i]))
@@ -329,7 +389,7 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, c_tot, m_diag, f_ext, flags, 
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
 def _absmax(x):
     s = 0.0
     for i in range(x.shape[0]):

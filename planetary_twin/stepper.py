@@ -96,7 +96,7 @@ class Stepper:
     """
 
     def __init__(self, model: Model, geometry: str = "varying",
-                 steps_per_mesh_period: int = 24, kernel: str = "numba", tol: float = 1e-5,
+                 steps_per_mesh_period: int = 24, kernel: str = "numba", tol: float = 1e-4,
                  relaxation: float = 1.0, max_iter: int = 50, record_every: int = 0,
                  record_capacity: int = 0):
         if geometry not in GEOMETRIES:
@@ -129,13 +129,14 @@ class Stepper:
         lam = np.linalg.eigvals(self._kbar / self._m[:, None]).real
         self._f_max = math.sqrt(max(lam.max(), 1.0)) / (2 * math.pi)
         self._flags = 0
-        self._gp = np.zeros(14)
+        self._gp = np.zeros(17)
         self.params = None
         if self.has_teeth:
             self.params = p = mesh_params(model)
             self._flags |= kernels.FLAG_TIME_VARYING_K
+            tips = [math.sqrt(ra * ra - rb * rb) for ra, rb in zip(p.ra, p.rb)]
             self._gp[:] = [*p.rb, *p.ra, p.pitch, p.width, p.tan_bb, p.cos_bb, p.flank_sun,
-                           p.flank_ring, *p.k0]
+                           p.flank_ring, *p.k0, *tips]
         if self.geometry == "varying":
             self._flags |= kernels.FLAG_VARYING
         self._w_val, self._w_idx, self._line_cache = self._nominal_operator()
@@ -159,6 +160,7 @@ class Stepper:
         self.v = np.zeros(self.model.ndof)
         self.acc = np.zeros(self.model.ndof)
         self._state = np.zeros(7)
+        self._theta = np.ones(1)     # contraction rate of the fixed point (kernel)
         self._state[0] = t
         self.status = "ok"
         self.message = ""
@@ -234,12 +236,13 @@ class Stepper:
         tol_force = max(self.tol * self.model.nominal_mesh_force(max(torque, 1e-9)), 1e-6)
         if self._ref is None:
             code = kernels.run_steps(
-                nsteps, dt, self._state, self.x, self.v, self.acc, a_inv, c_tot, self._m,
+                nsteps, dt, self._state, self.x, self.v, self.acc, a_inv, self._a_inv_t,
+                c_tot, self._m,
                 f_ext, self._flags, self._n, self.model.psi, self.model.base_radius["carrier"],
                 self.model.error_radial, self.model.error_tangential, self.model.separation,
                 self._gp, self._k_mean, self._w_val, self._w_idx, self._line_cache, w_sun,
                 w_ring, tol_force, self.relaxation, self.max_iter, self._stats, self._snap,
-                self._rec, self._rec_every)
+                self._rec, self._rec_every, self._theta)
         else:
             code = self._run_reference(nsteps, dt, a_mat, c_tot, f_ext, w_sun, w_ring,
                                        tol_force)
@@ -268,7 +271,9 @@ class Stepper:
                 k_eff -= omega_c ** 2 * self._l
                 f_ext = f_ext + centrifugal_forcing(self.model, omega_c)
             a_mat = k_eff + np.diag(self._m) / (b * dt * dt) + g / (b * dt) * c_tot
-            self._ops = (np.linalg.inv(a_mat), a_mat, np.ascontiguousarray(c_tot), f_ext)
+            a_inv = np.linalg.inv(a_mat)
+            self._a_inv_t = np.ascontiguousarray(a_inv.T)
+            self._ops = (a_inv, a_mat, np.ascontiguousarray(c_tot), f_ext)
             self._cache_key = key
         return self._ops
 
