@@ -58,8 +58,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print the tables."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=1.5, help="wall time per measurement")
-    ap.add_argument("--rpm", type=float, nargs="*", default=[1000.0, 3000.0, 10000.0,
-                                                              18000.0])
+    ap.add_argument("--rpm", type=float, nargs="*",
+                    default=[1000.0, 3000.0, 10000.0, 18000.0])
     args = ap.parse_args(argv)
     cfg = load_config("default")
     model = build_model(cfg)
