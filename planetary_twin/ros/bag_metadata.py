@@ -173,13 +173,13 @@ def _scalar(value: Any) -> str:
 
 
 def _is_block(value: Any) -> bool:
-    return isinstance(value, (Mapping, list, tuple)) and len(value) > 0
+    return isinstance(value, (dict, list, tuple)) and len(value) > 0
 
 
 def _lines(value: Any, indent: int) -> list[str]:
     pad = ' ' * indent
     out: list[str] = []
-    if isinstance(value, Mapping):
+    if isinstance(value, dict):
         for key, item in value.items():
             if _is_block(item):
                 out.append(f'{pad}{_scalar(key)}:')
@@ -198,7 +198,7 @@ def _lines(value: Any, indent: int) -> list[str]:
 
 
 def _inline(value: Any) -> str:
-    if isinstance(value, Mapping):
+    if isinstance(value, dict):
         return '{}'
     if isinstance(value, (list, tuple)):
         return '[]'

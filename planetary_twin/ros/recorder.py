@@ -144,14 +144,16 @@ class _Sink:
 
     The MCAP writer writes a whole record group per call (header, a chunk, the chunk's
     message indexes, the summary), so passing each call on at once means a completed
-    chunk is never held in a user-space buffer.
+    chunk is never held in a user-space buffer. A call that starts with the chunk
+    opcode (0x06) is a complete chunk record: :attr:`chunks` counts those that reached
+    the operating system.
     """
 
     def __init__(self, path: Path, exclusive: bool, fsync: bool) -> None:
         self._file = open(path, 'xb' if exclusive else 'wb')
         self._fsync = fsync
         self.size = 0
-        self.writes = 0
+        self.chunks = 0
 
     def write(self, data: bytes) -> int:
         self._file.write(data)
@@ -159,7 +161,8 @@ class _Sink:
         if self._fsync:
             os.fsync(self._file.fileno())
         self.size += len(data)
-        self.writes += 1
+        if data[:1] == b'\x06':
+            self.chunks += 1
         return len(data)
 
     def tell(self) -> int:
@@ -287,8 +290,9 @@ class McapRecorder:
         self._chunk_started = time.monotonic()
         self._closed = False
         self._close_pending = False
+        self._after_close: Optional[Callable[[], None]] = None
         self._owner: Optional[int] = None
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
         self._reported: set = set()
         if not self.single_file:
             if path.exists():
@@ -369,12 +373,11 @@ class McapRecorder:
             self._topics[topic] = info
             if self._writer is not None and self.error is None:
                 try:
-                    writes = self._sink.writes
                     self._register(info)
-                    self._note_chunk(writes)
                 except Exception as err:   # noqa: B902 - reported, never raised
-                    self._fail(f'cannot register {topic} in {self._files[-1].path}: '
-                               f'{_describe(err)}')
+                    self._lose_pending(f'cannot register {topic} in {self._files[-1].path}',
+                                       err)
+                self._sync_chunks()
 
     def write(self, topic: str, data: Union[bytes, bytearray, memoryview], log_time_ns: int,
               publish_time_ns: Optional[int] = None) -> bool:
@@ -458,11 +461,15 @@ class McapRecorder:
         that interrupted a write in the same thread (the close then happens when that
         write returns).
         """
-        if self._owner == threading.get_ident():
+        if self._busy_here():
             self._close_pending = True      # re-entered from a signal handler
             return
         with self._locked():
             self._close_now()
+
+    def _busy_here(self) -> bool:
+        """True while this thread is inside a method holding the lock."""
+        return self._owner == threading.get_ident()
 
     def __enter__(self) -> 'McapRecorder':
         return self
@@ -516,6 +523,7 @@ class McapRecorder:
         self._schema_ids: dict[str, int] = {}
         self._channel_ids: dict[str, int] = {}
         self._pending = 0
+        self._sink_chunks = 0
         self._chunk_started = time.monotonic()
         for info in self._topics.values():
             self._register(info)
@@ -542,55 +550,58 @@ class McapRecorder:
                 return False
             current = self._files[-1]
         info.sequence = (info.sequence + 1) & 0xFFFFFFFF
-        writes = self._sink.writes
+        info.count += 1
+        current.count += 1
+        if current.start_ns is None or log_time < current.start_ns:
+            current.start_ns = log_time
+        current.end_ns = max(current.end_ns, log_time)
+        self.stats.written += 1
+        self._pending += 1
         try:
             self._writer.add_message(channel_id=self._channel_ids[info.name],
                                      log_time=log_time, data=payload,
                                      publish_time=publish_time, sequence=info.sequence)
         except Exception as err:   # noqa: B902 - reported, never raised
-            lost = self._pending + 1
-            self.stats.written -= self._pending
-            self.stats.dropped += lost
-            self._fail(f'write to {current.path} failed, {lost} records lost: '
-                       f'{_describe(err)}')
+            self._sync_chunks()
+            self._lose_pending(f'write to {current.path} failed', err)
             return False
-        self.stats.written += 1
-        info.count += 1
-        current.count += 1
-        current.start_ns = log_time if current.start_ns is None else min(current.start_ns,
-                                                                          log_time)
-        current.end_ns = max(current.end_ns, log_time)
-        self._pending += 1
-        self._note_chunk(writes)
+        self._sync_chunks()
         if (self.chunk_interval_s and self._pending
                 and time.monotonic() - self._chunk_started >= self.chunk_interval_s):
             self._flush_chunk()
         return self.error is None
 
-    def _note_chunk(self, writes_before: int) -> None:
-        """A write reached the sink during add_message: the chunk in progress was written."""
-        assert self._sink is not None
-        if self._sink.writes != writes_before:
-            self.stats.chunks += 1
+    def _sync_chunks(self) -> None:
+        """Take note of chunks the writer wrote: their messages are no longer pending."""
+        sink = self._sink
+        if sink is None:
+            return
+        if sink.chunks != self._sink_chunks:
+            self.stats.chunks += sink.chunks - self._sink_chunks
+            self._sink_chunks = sink.chunks
             self._pending = 0
             self._chunk_started = time.monotonic()
-        self.stats.bytes_written = self._closed_bytes() + self._sink.size
+        self.stats.bytes_written = self._closed_bytes() + sink.size
+
+    def _lose_pending(self, what: str, err: BaseException) -> None:
+        """A write failed: the messages of the chunk in progress are lost; fail."""
+        lost, self._pending = self._pending, 0
+        self.stats.written -= lost
+        self.stats.dropped += lost
+        self._fail(f'{what}, {lost} records lost: {_describe(err)}')
 
     def _flush_chunk(self) -> None:
         assert self._writer is not None and self._sink is not None
         if not self._pending:
             self._chunk_started = time.monotonic()
             return
-        writes = self._sink.writes
         try:
             self._writer.flush()
         except Exception as err:   # noqa: B902 - reported, never raised
-            self.stats.written -= self._pending
-            self.stats.dropped += self._pending
-            self._fail(f'write to {self._files[-1].path} failed, {self._pending} records '
-                       f'lost: {_describe(err)}')
+            self._sync_chunks()
+            self._lose_pending(f'write to {self._files[-1].path} failed', err)
             return
-        self._note_chunk(writes)
+        self._sync_chunks()
 
     def _should_split(self, current: _FileInfo, log_time: int) -> bool:
         if self.max_file_size and self._sink.size >= self.max_file_size:
@@ -622,15 +633,12 @@ class McapRecorder:
                 writer.add_metadata('rosbag2', {
                     'serialized_metadata': bag_metadata.dump_yaml(self._metadata())})
                 writer.finish()
-                if self._pending:
-                    self.stats.chunks += 1
-                self._pending = 0
             except Exception as err:   # noqa: B902 - reported, never raised
                 ok = False
-                self.stats.written -= self._pending
-                self.stats.dropped += self._pending
-                self._pending = 0
-                self._fail(f'cannot finish {self._files[-1].path}: {_describe(err)}')
+                self._sync_chunks()
+                self._lose_pending(f'cannot finish {self._files[-1].path}', err)
+        self._sync_chunks()
+        self._pending = 0
         try:
             sink.close()
         except OSError as err:
@@ -701,13 +709,17 @@ class _Guard:
 
     def __exit__(self, *exc: Any) -> None:
         rec = self._rec
+        action = None
         try:
-            if rec._close_pending:
+            while rec._close_pending:
                 rec._close_pending = False
                 rec._close_now()
         finally:
+            action, rec._after_close = rec._after_close, None
             rec._owner = None
             rec._lock.release()
+        if action is not None:
+            action()        # what a signal handler postponed (may raise)
 
 
 def _describe(err: BaseException) -> str:
@@ -724,6 +736,8 @@ def install_signal_handlers(recorder: McapRecorder,
     The handler closes the recorder and then calls the previous Python handler (SIGINT:
     ``KeyboardInterrupt``); a signal whose previous action was the default one ends the
     program with ``SystemExit(128 + signal number)``, so ``finally`` blocks still run.
+    A signal that interrupts the recorder's own write is acted on when that write
+    returns, after the close, so that no record is left half written.
     Must be called from the main thread. With rclpy, call it *before* ``rclpy.init()``:
     rclpy's own handlers then chain to it.
 
@@ -735,14 +749,21 @@ def install_signal_handlers(recorder: McapRecorder,
     previous = {sig: signal.getsignal(sig) for sig in signals}
 
     def handler(signum: int, frame: Any) -> None:
-        recorder.close()
-        before = previous.get(signum)
-        if callable(before):
-            before(signum, frame)
-        elif before == signal.SIG_IGN:
+        def act() -> None:
+            before = previous.get(signum)
+            if callable(before):
+                before(signum, frame)
+            elif before != signal.SIG_IGN:
+                raise SystemExit(128 + signum)
+
+        if recorder._busy_here():
+            # The signal interrupted the recorder itself: raising here would leave the
+            # MCAP writer half way through a record. Close and act when it returns.
+            recorder._after_close = act
+            recorder.close()
             return
-        else:
-            raise SystemExit(128 + signum)
+        recorder.close()
+        act()
 
     for sig in signals:
         signal.signal(sig, handler)

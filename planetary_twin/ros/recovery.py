@@ -1,0 +1,262 @@
+"""Read and repair MCAP files that were not finished (killed recorder, full disk).
+
+A file the recorder could not finish ends inside (or just after) its last chunk: it
+has no summary, no footer and no closing magic, so ``rosbags`` and ``ros2 bag`` refuse
+it and ``mcap-ros2-support`` (which seeks to the summary) cannot index it. What is
+there is still readable from the start: the header, then complete chunks (each one
+holding the schemas and channels it needs the first time they appear, and its messages)
+with their message indexes, then a cut-off record.
+
+:func:`scan` reads such a file sequentially and stops quietly at the first incomplete
+or corrupt record (chunks are checked against their CRC); :func:`recover` writes what
+it found into a new, finished file; :func:`recover_bag` repairs the unfinished files
+of a bag directory in place and rewrites its ``metadata.yaml``.
+
+    python -m planetary_twin.ros.recovery <file.mcap | bag directory>
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, field
+import os
+from pathlib import Path
+import sys
+from typing import Iterator, Optional, Sequence, Union
+
+from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.writer import CompressionType, IndexType, Writer
+import yaml
+
+from planetary_twin.ros import bag_metadata
+
+_COMPRESSION = {'': CompressionType.NONE, 'lz4': CompressionType.LZ4,
+                'zstd': CompressionType.ZSTD}
+
+
+@dataclass
+class ScanResult:
+    """What a sequential read of an MCAP file found.
+
+    Attributes
+    ----------
+    header : mcap.records.Header or None
+        The header record (None when not even that was written).
+    schemas, channels : dict
+        By id, as found.
+    messages : list of mcap.records.Message
+        Every message of every complete chunk (and any unchunked message), in file order.
+    metadata : list of mcap.records.Metadata
+        Metadata records found.
+    chunks : int
+        Complete chunks read.
+    finished : bool
+        True when the file ended with a footer (it was finished properly).
+    stop_reason : str
+        Why reading stopped before a footer ("" when finished).
+    """
+
+    header: Optional[Header] = None
+    schemas: dict = field(default_factory=dict)
+    channels: dict = field(default_factory=dict)
+    messages: list = field(default_factory=list)
+    metadata: list = field(default_factory=list)
+    chunks: int = 0
+    finished: bool = False
+    stop_reason: str = ''
+
+
+def scan(path: Union[str, os.PathLike]) -> ScanResult:
+    """Read an MCAP file from the start, keeping every complete record.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file, finished or not.
+
+    Returns
+    -------
+    ScanResult
+        Reading stops at the footer, at the first incomplete record or at a chunk
+        whose CRC does not match; nothing after that point is used.
+    """
+    out = ScanResult()
+    with open(path, 'rb') as f:
+        reader = StreamReader(f, emit_chunks=True, validate_crcs=False)
+        records = reader.records
+        while True:
+            try:
+                record = next(records)
+            except StopIteration:
+                out.finished = True
+                break
+            except Exception as err:   # noqa: B902 - any damage ends the readable part
+                out.stop_reason = f'{type(err).__name__}: {err}' if str(err) else \
+                    type(err).__name__
+                break
+            if isinstance(record, Chunk):
+                try:
+                    inner = breakup_chunk(record, validate_crc=True)
+                except Exception as err:   # noqa: B902 - CRC mismatch, bad record
+                    out.stop_reason = f'corrupt chunk: {err}'
+                    break
+                out.chunks += 1
+                for item in inner:
+                    _keep(out, item)
+            elif isinstance(record, Footer):
+                out.finished = True
+                break
+            else:
+                _keep(out, record)
+    return out
+
+
+def _keep(out: ScanResult, record: object) -> None:
+    if isinstance(record, Header):
+        out.header = record
+    elif isinstance(record, Schema):
+        out.schemas[record.id] = record
+    elif isinstance(record, Channel):
+        out.channels[record.id] = record
+    elif isinstance(record, Message):
+        out.messages.append(record)
+    elif isinstance(record, Metadata):
+        out.metadata.append(record)
+
+
+def recover(src: Union[str, os.PathLike], dst: Union[str, os.PathLike],
+            compression: str = '', chunk_size: int = 768 * 1024) -> ScanResult:
+    """Write the readable part of ``src`` into a new, finished MCAP file ``dst``.
+
+    Parameters
+    ----------
+    src : str or os.PathLike
+        The damaged (or intact) file.
+    dst : str or os.PathLike
+        The new file (overwritten).
+    compression : str
+        ``""`` (none), ``"zstd"`` or ``"lz4"`` for the new file's chunks.
+    chunk_size : int
+        Chunk size of the new file [bytes].
+
+    Returns
+    -------
+    ScanResult
+        What was found in ``src`` (and written to ``dst``, schemas and channels with
+        the same ids, messages with their times and sequence numbers).
+    """
+    found = scan(src)
+    with open(dst, 'wb') as f:
+        writer = Writer(f, chunk_size=chunk_size, compression=_COMPRESSION[compression],
+                        index_types=IndexType.ALL)
+        header = found.header or Header(profile='ros2', library='')
+        writer.start(profile=header.profile, library=header.library)
+        schema_ids = {0: 0}
+        for sid, schema in sorted(found.schemas.items()):
+            schema_ids[sid] = writer.register_schema(schema.name, schema.encoding, schema.data)
+        channel_ids = {}
+        for cid, channel in sorted(found.channels.items()):
+            channel_ids[cid] = writer.register_channel(
+                channel.topic, channel.message_encoding,
+                schema_ids.get(channel.schema_id, 0), dict(channel.metadata))
+        for msg in found.messages:
+            if msg.channel_id in channel_ids:
+                writer.add_message(channel_ids[msg.channel_id], msg.log_time, msg.data,
+                                   msg.publish_time, msg.sequence)
+        for meta in found.metadata:
+            writer.add_metadata(meta.name, dict(meta.metadata))
+        writer.finish()
+    return found
+
+
+def recover_bag(directory: Union[str, os.PathLike]) -> dict:
+    """Repair the unfinished MCAP files of a bag directory and rewrite metadata.yaml.
+
+    Each unfinished ``*.mcap`` is renamed ``*.mcap.damaged`` and replaced by its
+    readable part; ``metadata.yaml`` is rebuilt from the contents of all files.
+
+    Returns
+    -------
+    dict
+        File name -> :class:`ScanResult` of every file (repaired or not).
+    """
+    directory = Path(directory)
+    files = sorted(directory.glob('*.mcap'), key=_file_order)
+    results = {}
+    for path in files:
+        found = scan(path)
+        if not found.finished:
+            damaged = path.with_name(path.name + '.damaged')
+            os.replace(path, damaged)
+            found = recover(damaged, path)
+        results[path.name] = found
+    _write_metadata(directory, files, results)
+    return results
+
+
+def _file_order(path: Path) -> tuple:
+    stem, _, index = path.stem.rpartition('_')
+    return (stem, int(index)) if index.isdigit() else (path.stem, -1)
+
+
+def _write_metadata(directory: Path, files: Sequence[Path], results: dict) -> None:
+    topics: dict = {}
+    infos = []
+    for path in files:
+        found = results[path.name]
+        times = [m.log_time for m in found.messages]
+        infos.append({'path': path.name, 'starting_time_ns': min(times, default=0),
+                      'duration_ns': (max(times) - min(times)) if times else 0,
+                      'message_count': len(times)})
+        schemas = found.schemas
+        for channel in found.channels.values():
+            entry = topics.setdefault(channel.topic, {
+                'type': schemas[channel.schema_id].name if channel.schema_id in schemas
+                else '', 'qos': _qos(channel.metadata.get('offered_qos_profiles', '')),
+                'hash': channel.metadata.get('topic_type_hash', ''), 'count': 0})
+            entry['count'] += sum(1 for m in found.messages if m.channel_id == channel.id)
+    meta = bag_metadata.bag_metadata(infos, [
+        bag_metadata.topic_metadata(name, t['type'], t['qos'], t['hash'], t['count'])
+        for name, t in topics.items()])
+    (directory / 'metadata.yaml').write_text(bag_metadata.metadata_yaml(meta),
+                                             encoding='utf-8')
+
+
+def _qos(text: str) -> list:
+    try:
+        profiles = yaml.safe_load(text) if text else []
+    except yaml.YAMLError:
+        return []
+    return profiles if isinstance(profiles, list) else []
+
+
+def iter_messages(path: Union[str, os.PathLike]) -> Iterator[tuple]:
+    """Yield ``(channel, message)`` of every complete chunk of a possibly damaged file."""
+    found = scan(path)
+    for msg in found.messages:
+        channel = found.channels.get(msg.channel_id)
+        if channel is not None:
+            yield channel, msg
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Command line: repair a file (written beside it as ``*.recovered.mcap``) or a bag."""
+    parser = argparse.ArgumentParser(prog='python -m planetary_twin.ros.recovery',
+                                     description=__doc__.split('\n\n')[0])
+    parser.add_argument('path', type=Path, help='an .mcap file or a bag directory')
+    args = parser.parse_args(argv)
+    if args.path.is_dir():
+        for name, found in recover_bag(args.path).items():
+            print(f'{name}: {len(found.messages)} messages in {found.chunks} chunks'
+                  + ('' if found.finished else f' (repaired; {found.stop_reason})'))
+        return 0
+    dst = args.path.with_suffix('.recovered.mcap')
+    found = recover(args.path, dst)
+    print(f'{dst}: {len(found.messages)} messages from {found.chunks} complete chunks'
+          + ('' if found.finished else f'; stopped: {found.stop_reason}'))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
