@@ -1,0 +1,470 @@
+"""The dynamic-study subcommands of ``planetary-twin``: ``stiffness``, ``simulate``, ``sweep``.
+
+``planetary_twin.cli`` adds them with :func:`register`; :func:`main` runs them on
+their own (``python -m planetary_twin.cli_studies SUBCOMMAND ...``)::
+
+    planetary-twin stiffness CONFIG [--rpm R] [--periods P] [--geometry G] [--torque T]
+                                    [--json] [--plot FILE]
+    planetary-twin simulate CONFIG --rpm R --torque T [--duration S] [--geometry G]
+                                   [--out FILE.csv|FILE.mcap] [--plot FILE] [--json]
+    planetary-twin sweep CONFIG --rpm START:STOP:STEP --torque T [--geometry G]
+                                [--continuation static|previous] [--workers N]
+                                [--json] [--out FILE.csv|FILE.json] [--plot FILE]
+
+CONFIG is a YAML path or a bundled name (``default``, ``case1``, ``case2``), default
+``default``. Human-readable tables by default, ``--json`` for scripts. A bad config or
+argument prints one line ``error: <key>: <reason>`` on stderr and exits with status 2.
+Units: rpm and N·m on the command line, SI everywhere else.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+__all__ = ["register", "main", "parse_speeds", "STUDY_COMMANDS"]
+
+RPM = math.pi / 30.0          # rad/s per rpm
+STUDY_COMMANDS = ("stiffness", "simulate", "sweep")
+
+
+class _Usage(ValueError):
+    """A command-line value is invalid; ``key`` names the option."""
+
+    def __init__(self, key: str, reason: str):
+        self.key = key
+        self.reason = reason
+        super().__init__(f"{key}: {reason}")
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line ``error: <key>: <reason>`` (exit 2)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        if message.startswith("argument "):
+            key, _, reason = message[len("argument "):].partition(": ")
+            key = key.split("/")[-1]
+        else:
+            key, reason = self.prog, message
+        self.exit(2, f"error: {key}: {reason} (see '{self.prog} --help')\n")
+
+
+# --------------------------------------------------------------------- values
+def _float(text: str, key: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise _Usage(key, f"{text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise _Usage(key, f"{text!r} is not a finite number")
+    return v
+
+
+def parse_speeds(text: str, key: str = "--rpm", limit: int = 10_000) -> list[float]:
+    """``START:STOP:STEP`` (inclusive) and / or comma-separated values, in rpm; all > 0."""
+    out: list[float] = []
+    for item in text.split(","):
+        parts = [p.strip() for p in item.split(":")]
+        if len(parts) == 1 and parts[0]:
+            out.append(_float(parts[0], key))
+        elif len(parts) == 3:
+            a, b, c = (_float(p, key) for p in parts)
+            if c <= 0 or b < a:
+                raise _Usage(key, f"{item!r}: give START:STOP:STEP with STOP >= START and "
+                             "STEP > 0 (rpm)")
+            count = int(math.floor((b - a) / c + 1e-9)) + 1
+            if count + len(out) > limit:
+                raise _Usage(key, f"too many speeds (at most {limit})")
+            out.extend(a + i * c for i in range(count))
+        else:
+            raise _Usage(key, f"{item!r}: give R, R1,R2,... or START:STOP:STEP in rpm")
+    for r in out:
+        if not r > 0:
+            raise _Usage(key, f"speeds must be positive (the sun turns counter-clockwise), "
+                         f"got {r:g} rpm")
+    return out
+
+
+def _type(fn: Callable[[str], Any]) -> Callable[[str], Any]:
+    def convert(text: str) -> Any:
+        try:
+            return fn(text)
+        except _Usage as exc:
+            raise argparse.ArgumentTypeError(exc.reason) from None
+    convert.__name__ = getattr(fn, "__name__", "value")
+    return convert
+
+
+def _positive(key: str, allow_zero: bool = False) -> Callable[[str], float]:
+    def conv(text: str) -> float:
+        v = _float(text, key)
+        if v < 0 or (v == 0 and not allow_zero):
+            raise _Usage(key, f"must be {'>= 0' if allow_zero else '> 0'}, got {text}")
+        return v
+    conv.__name__ = "number"
+    return _type(conv)
+
+
+def _int_at_least(key: str, low: int) -> Callable[[str], int]:
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise _Usage(key, f"{text!r} is not an integer") from None
+        if v < low:
+            raise _Usage(key, f"must be >= {low}, got {v}")
+        return v
+    conv.__name__ = "integer"
+    return _type(conv)
+
+
+# ----------------------------------------------------------------- plumbing
+def _model(config: str):
+    from .config import load_config
+    from .model import build_model
+    return build_model(load_config(config))
+
+
+def _jsonable(obj: Any) -> Any:
+    from .studies import _jsonable as conv
+    return conv(obj)
+
+
+def _print_json(obj: Any) -> None:
+    print(json.dumps(_jsonable(obj), indent=2))
+
+
+def _table(headers: Sequence[str], rows: Sequence[Sequence[Any]], indent: str = "  ") -> str:
+    rows = [[str(c) for c in r] for r in rows]
+    width = [len(h) for h in headers]
+    for r in rows:
+        width = [max(w, len(c)) for w, c in zip(width, r)]
+
+    def line(cells: Sequence[str]) -> str:
+        return (indent + "  ".join(c.rjust(w) if i else c.ljust(w)
+                                   for i, (c, w) in enumerate(zip(cells, width)))).rstrip()
+
+    return "\n".join([line(headers)] + [line(r) for r in rows])
+
+
+def _f(v: float, fmt: str) -> str:
+    return "-" if v is None or not math.isfinite(float(v)) else format(float(v), fmt)
+
+
+def _write(path: str, key: str, writer: Callable[[Path], Path]) -> Path:
+    p = Path(path)
+    try:
+        return writer(p)
+    except OSError as exc:
+        raise _Usage(key, f"cannot write {path!r}: {exc.strerror or exc}") from None
+
+
+def _guard(run: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
+    """Turn every expected failure into one line ``error: <key>: <reason>``, status 2."""
+    def handler(args: argparse.Namespace) -> int:
+        from .config import ConfigError
+        from .stepper import StepperError
+        try:
+            return run(args)
+        except (ConfigError, _Usage) as exc:
+            msg = f"{exc.key}: {exc.reason}"
+        except StepperError as exc:
+            msg = f"{args.command}: the simulation failed: {exc}"
+        except (ValueError, OSError) as exc:
+            msg = f"{args.command}: {exc}"
+        print("error: " + " ".join(msg.split()), file=sys.stderr)
+        return 2
+    handler.__name__ = run.__name__
+    return handler
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", nargs="?", default="default", metavar="CONFIG",
+                   help="gearbox YAML file or bundled name (default, case1, case2); "
+                        "default: default")
+    p.add_argument("--json", action="store_true", help="print JSON instead of tables")
+
+
+def _geometry(p: argparse.ArgumentParser, default: str) -> None:
+    p.add_argument("--geometry", choices=("constant", "varying"), default=default,
+                   help=f"constant (errorless, undeformed) or varying (error- and "
+                        f"deflection-dependent) mesh geometry; default {default}")
+
+
+def _steps(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--steps-per-period", type=_int_at_least("--steps-per-period", 4),
+                   default=24, metavar="N", help="time steps per mesh period (default 24)")
+
+
+# ---------------------------------------------------------------- stiffness
+def _parser_stiffness(sub) -> None:
+    p = sub.add_parser("stiffness", help="mesh stiffness functions (Fig. 6, 10)",
+                       description="Time-varying mesh stiffness of every mesh over a few mesh "
+                       "periods (contact-line model); sun meshes and ring meshes in two "
+                       "panels with --plot.")
+    _common(p)
+    p.add_argument("--rpm", type=_positive("--rpm"), default=500.0,
+                   help="sun speed [rpm] (time axis; centrifugal deflection in varying "
+                        "geometry); default 500")
+    p.add_argument("--periods", type=_positive("--periods"), default=2.0,
+                   help="mesh periods (default 2)")
+    _geometry(p, "constant")
+    p.add_argument("--torque", type=_positive("--torque", allow_zero=True), default=0.0,
+                   help="sun torque [N·m] whose static deflections place the centres in "
+                        "varying geometry (default 0: position errors only)")
+    p.add_argument("--samples", type=_int_at_least("--samples", 8), default=200,
+                   help="samples per mesh period (default 200)")
+    p.add_argument("--plot", metavar="FILE", help="write the figure (PNG, SVG, PDF)")
+    p.set_defaults(run=_guard(run_stiffness), command="stiffness")
+
+
+def run_stiffness(args: argparse.Namespace) -> int:
+    """Handler of ``stiffness``."""
+    from .studies import stiffness_study
+    model = _model(args.config)
+    if model.geometry is None:
+        raise _Usage("config", "a lumped config (no gears:) has constant mesh stiffness; "
+                     "the stiffness study needs tooth geometry")
+    st = stiffness_study(model, args.rpm * RPM, periods=args.periods, geometry=args.geometry,
+                         torque=args.torque, samples_per_period=args.samples)
+    plot = None
+    if args.plot:
+        from .figures import stiffness_figure
+        plot = _write(args.plot, "--plot", lambda p: stiffness_figure(st, p))
+    if args.json:
+        out = st.to_dict(samples=True)
+        out.update(config=model.config.name, sun_speed_rpm=args.rpm,
+                   plot=str(plot) if plot else None)
+        _print_json(out)
+        return 0
+    where = ("errorless, undeformed centres" if args.geometry == "constant" else
+             f"centres moved by the errors and the static deflection at {args.torque:g} N·m"
+             if args.torque > 0 else "centres moved by the position errors")
+    print(f"{model.config.name}")
+    print(f"mesh stiffness, {args.geometry} geometry ({where}); sun {args.rpm:g} rpm, "
+          f"mesh period {st.mesh_period:.5g} s, {args.periods:g} periods")
+    rows = []
+    for m, name in enumerate(st.mesh_names):
+        k = st.stiffness[m]
+        rows.append([name, _f(st.mean_stiffness[m], ".4e"), _f(k.min(), ".4e"),
+                     _f(k.max(), ".4e"),
+                     _f(100 * (k.max() - k.min()) / (2 * st.mean_stiffness[m]), ".2f"),
+                     _f(st.contact_ratio[m], ".4f")])
+    print(_table(["mesh", "mean [N/m]", "min [N/m]", "max [N/m]", "±fluct [%]",
+                  "contact ratio"], rows))
+    if plot:
+        print(f"figure: {plot}")
+    return 0
+
+
+# ----------------------------------------------------------------- simulate
+def _parser_simulate(sub) -> None:
+    p = sub.add_parser("simulate", help="time history at one speed and torque (Fig. 14)",
+                       description="Simulate one operating point: settle, then record window "
+                       "statistics (max / min dynamic load ratio, shares, Kγ, mean contact "
+                       "ratios); time history to CSV or MCAP, figure of forces, stiffness "
+                       "and centre trajectories.")
+    _common(p)
+    p.add_argument("--rpm", type=_positive("--rpm"), required=True, help="sun speed [rpm]")
+    p.add_argument("--torque", type=_positive("--torque", allow_zero=True), required=True,
+                   help="sun torque [N·m]")
+    p.add_argument("--duration", type=_positive("--duration"), default=None,
+                   help="total simulated time [s] (default: settling + 100 mesh periods)")
+    _geometry(p, "varying")
+    _steps(p)
+    p.add_argument("--settle-periods", type=_positive("--settle-periods", allow_zero=True),
+                   default=200.0, help="settling time before the statistics window, in "
+                   "mesh periods (default 200)")
+    p.add_argument("--decimate", type=_int_at_least("--decimate", 1), default=1,
+                   help="record every N-th time step (default 1)")
+    p.add_argument("--out", metavar="FILE", help="time history: FILE.csv or FILE.mcap")
+    p.add_argument("--plot", metavar="FILE", help="write the figure")
+    p.set_defaults(run=_guard(run_simulate), command="simulate")
+
+
+def run_simulate(args: argparse.Namespace) -> int:
+    """Handler of ``simulate``."""
+    from . import studies
+    if args.out and Path(args.out).suffix not in (".csv", ".mcap"):
+        raise _Usage("--out", f"{args.out!r}: give a .csv or .mcap file")
+    model = _model(args.config)
+    res = studies.simulate(model, args.rpm * RPM, args.torque, duration=args.duration,
+                           geometry=args.geometry, steps_per_mesh_period=args.steps_per_period,
+                           decimate=args.decimate, settle_periods=args.settle_periods)
+    out = plot = None
+    if args.out:
+        writer = studies.write_csv if args.out.endswith(".csv") else studies.write_mcap
+        out = _write(args.out, "--out", lambda p: writer(res, p))
+    if args.plot:
+        from .figures import simulation_figure
+        plot = _write(args.plot, "--plot", lambda p: simulation_figure(res, p))
+    summary = res.summary()
+    summary.update(config_source=model.config.source, sun_speed_rpm=args.rpm,
+                   out=str(out) if out else None, plot=str(plot) if plot else None)
+    if args.json:
+        _print_json(summary)
+        return 0
+    st = res.stats
+    w = summary["window"]
+    print(model.config.name)
+    dt = res.mesh_period / res.steps_per_mesh_period
+    print(f"{res.geometry} geometry, sun {args.rpm:g} rpm ({res.sun_speed:.5g} rad/s), "
+          f"{args.torque:g} N·m; {res.nstep} steps of {dt:.4g} s "
+          f"({res.steps_per_mesh_period} per mesh period), {res.niter} fixed-point iterations")
+    print(f"window {res.settle_time:.5g} .. {summary['end_time_s']:.5g} s "
+          f"({st.duration / res.mesh_period:.1f} mesh periods); nominal static mesh force "
+          f"{summary['nominal_mesh_force_n']:.5g} N")
+    rows = []
+    for m, name in enumerate(model.mesh_names):
+        rows.append([name, _f(st.max_dlr[m], ".4f"), _f(st.min_dlr[m], ".4f"),
+                     _f(st.max_force[m], ".1f"), _f(st.mean_force[m], ".1f"),
+                     _f(st.mean_contact_ratio[m], ".4f"),
+                     "yes" if st.contact_loss[m] else "no"])
+    print(_table(["mesh", "max DLR", "min DLR", "max F [N]", "mean F [N]", "contact ratio",
+                  "contact loss"], rows))
+    shares = ", ".join(f"{s:.4f}" for s in st.planet_share)
+    print(f"planet shares {shares}; Kγ = {_f(st.kgamma, '.4f')}; sun-mesh moment "
+          f"{w['sun_mesh_moment_nm']:.5g} N·m (torque {args.torque:g} N·m)")
+    for note in res.notes:
+        print(f"note: {note}")
+    if out:
+        print(f"time history ({res.t.size} rows): {out}")
+    if plot:
+        print(f"figure: {plot}")
+    return 0
+
+
+# -------------------------------------------------------------------- sweep
+def _parser_sweep(sub) -> None:
+    p = sub.add_parser("sweep", help="dynamic load ratios vs speed (Fig. 8, 9, 11)",
+                       description="Speed sweep: at each speed settle, then max / min "
+                       "dynamic load ratio per mesh, mean contact ratios, planet shares and "
+                       "Kγ over a window. Parallel over processes.")
+    _common(p)
+    p.add_argument("--rpm", type=_type(parse_speeds), required=True,
+                   metavar="START:STOP:STEP", help="sun speeds [rpm], inclusive range and / "
+                   "or comma-separated values")
+    p.add_argument("--torque", type=_positive("--torque"), required=True,
+                   help="sun torque [N·m], > 0")
+    _geometry(p, "varying")
+    p.add_argument("--continuation", choices=("static", "previous"), default="static",
+                   help="start every speed from the static solution (default) or from the "
+                        "state at the previous speed")
+    p.add_argument("--workers", type=_int_at_least("--workers", 1), default=None,
+                   help="processes (default: every available core with --continuation "
+                        "static, 1 with previous, for an exact sequential history)")
+    _steps(p)
+    p.add_argument("--settle-periods", type=_positive("--settle-periods", allow_zero=True),
+                   default=200.0, help="settling mesh periods per speed (default 200)")
+    p.add_argument("--window-periods", type=_positive("--window-periods"), default=100.0,
+                   help="statistics window per speed in mesh periods (default 100)")
+    p.add_argument("--out", metavar="FILE", help="results: FILE.csv or FILE.json")
+    p.add_argument("--plot", metavar="FILE", help="write the figure")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="tqdm progress bar on stderr (default: when stderr is a terminal)")
+    p.set_defaults(run=_guard(run_sweep), command="sweep")
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    """Handler of ``sweep``."""
+    from . import studies
+    if args.out and Path(args.out).suffix not in (".csv", ".json"):
+        raise _Usage("--out", f"{args.out!r}: give a .csv or .json file")
+    model = _model(args.config)
+    workers = args.workers
+    if workers is None:
+        workers = studies.default_workers() if args.continuation == "static" else 1
+    progress = args.progress if args.progress is not None else sys.stderr.isatty()
+    res = studies.sweep(model, [r * RPM for r in args.rpm], args.torque,
+                        geometry=args.geometry, continuation=args.continuation,
+                        workers=workers, settle_periods=args.settle_periods,
+                        window_periods=args.window_periods,
+                        steps_per_mesh_period=args.steps_per_period, progress=progress)
+    out = plot = None
+    if args.out:
+        writer = res.write_csv if args.out.endswith(".csv") else res.write_json
+        out = _write(args.out, "--out", writer)
+    if args.plot:
+        from .figures import sweep_figure
+        plot = _write(args.plot, "--plot", lambda p: sweep_figure(res, p))
+    if args.json:
+        d = res.to_dict()
+        d.update(config=model.config.name, out=str(out) if out else None,
+                 plot=str(plot) if plot else None)
+        _print_json(d)
+        return 0
+    n = model.n_planets
+    print(model.config.name)
+    print(f"speed sweep, {res.geometry} geometry, {args.torque:g} N·m, continuation "
+          f"{res.continuation}, {res.workers} worker(s); per speed {res.settle_periods:g} "
+          f"settling + {res.window_periods:g} window mesh periods")
+    head = (["rpm"] + [f"maxDLR s{j + 1}" for j in range(n)]
+            + [f"minDLR s{j + 1}" for j in range(n)] + ["maxDLR ring", "CR sun", "CR ring",
+                                                        "Kγ", "status"])
+    rows = []
+    for i, w in enumerate(res.sun_speed):
+        lost = " (contact loss)" if res.contact_loss[i].any() else ""
+        rows.append([f"{w / RPM:.0f}", *(_f(v, ".3f") for v in res.max_dlr[i, :n]),
+                     *(_f(v, ".3f") for v in res.min_dlr[i, :n]),
+                     _f(np.nanmax(res.max_dlr[i, n:]) if np.isfinite(res.max_dlr[i, n:]).any()
+                        else math.nan, ".3f"),
+                     _f(np.nanmean(res.mean_contact_ratio[i, :n]), ".4f"),
+                     _f(np.nanmean(res.mean_contact_ratio[i, n:]), ".4f"),
+                     _f(res.kgamma[i], ".3f"), res.status[i] + lost])
+    print(_table(head, rows))
+    print("  DLR = mesh force / nominal static force of the errorless set; CR = mean "
+          "contact ratio (averaged over the planets)")
+    if out:
+        print(f"results: {out}")
+    if plot:
+        print(f"figure: {plot}")
+    return 0
+
+
+# --------------------------------------------------------------------- entry
+def register(subparsers) -> None:
+    """Add ``stiffness``, ``simulate`` and ``sweep`` to an argparse subparsers object.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        From ``ArgumentParser.add_subparsers``; each handler is ``args.run`` and
+        returns the exit status (errors are printed here, status 2).
+    """
+    for add in (_parser_stiffness, _parser_simulate, _parser_sweep):
+        add(subparsers)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """A parser with only the study subcommands (for :func:`main`)."""
+    parser = _Parser(prog="planetary-twin", description="Dynamic studies of the planetary "
+                     "gearbox twin: mesh stiffness, time histories, speed sweeps.")
+    sub = parser.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=_Parser)
+    register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one study subcommand; 0 on success, 2 on a bad config or argument.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments after the program name; default ``sys.argv[1:]``.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return 2
+    return args.run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
