@@ -168,66 +168,79 @@ def _load(config: str) -> GearboxConfig:
     return load_config(config)
 
 
-def config_with_errors(config: str, errors: Sequence[ErrorSpec],
-                       tangential: tuple[int, float] | None = None,
-                       keys: tuple[str, str] = ("--error", "--sweep-error")
-                       ) -> GearboxConfig:
-    """The config with planet errors replaced, validated by :func:`parse_config`.
+class ConfigVariants:
+    """A config file loaded once, from which variants with other planet errors are built.
 
     Parameters
     ----------
     config : str
-        Path or bundled name.
-    errors : sequence of ErrorSpec
-        Errors replacing the config's errors of those planets.
-    tangential : (planet, value_um), optional
-        Tangential error of one planet (a sweep point), applied last; the planet's
-        radial error stays as given.
-    keys : (str, str)
-        Option names used in error messages.
-
-    Returns
-    -------
-    GearboxConfig
-
-    Raises
-    ------
-    ConfigError
-        The original config is invalid, or an override is (named by its option).
+        Path or bundled name; validated on construction (:func:`load_config`).
     """
-    base = load_config(config)          # validates the file itself, resolves names
-    if not errors and tangential is None:
-        return base
-    path = _resolve(config)
-    data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    data = copy.deepcopy(data)
-    planets = data["planets"]
-    given = {e.planet: e for e in errors}
-    old = {int(e["planet"]): dict(e) for e in (planets.get("errors") or [])}
-    origin: dict[int, str] = {}
-    new: dict[int, dict[str, Any]] = dict(old)
-    for p, e in given.items():
-        new[p] = {"planet": p, "radial_um": e.radial_um, "tangential_um": e.tangential_um}
-        origin[p] = f"{keys[0]} {e.text}"
-    if tangential is not None:
-        p, value = tangential
-        entry = dict(new.get(p, {"planet": p}))
-        entry["tangential_um"] = value
-        new[p] = entry
-        origin[p] = f"{keys[1]} planet {p} at {value:g} um"
-    order = sorted(new)
-    planets["errors"] = [new[p] for p in order]
-    try:
-        return parse_config(data, source=str(path))
-    except ConfigError as exc:
-        prefix = "planets.errors["
-        if exc.key.startswith(prefix):
-            idx = int(exc.key[len(prefix):].split("]")[0])
-            p = order[idx]
-            if p in origin:
-                field = exc.key.split("].", 1)[-1]
-                raise UsageError(origin[p], f"{field}: {exc.reason}") from None
-        raise
+
+    def __init__(self, config: str):
+        self.base = load_config(config)
+        self.path = _resolve(config)
+        self._raw = yaml.safe_load(self.path.read_text(encoding="utf-8"))
+
+    def with_errors(self, errors: Sequence[ErrorSpec] = (),
+                    tangential: tuple[int, float] | None = None,
+                    keys: tuple[str, str] = ("--error", "--sweep-error")) -> GearboxConfig:
+        """The config with planet errors replaced, validated by :func:`parse_config`.
+
+        Parameters
+        ----------
+        errors : sequence of ErrorSpec
+            Errors replacing the config's errors of those planets.
+        tangential : (planet, value_um), optional
+            Tangential error of one planet (a sweep point), applied last; the planet's
+            radial error stays as given.
+        keys : (str, str)
+            Option names used in error messages.
+
+        Returns
+        -------
+        GearboxConfig
+
+        Raises
+        ------
+        UsageError
+            An override is invalid (named by its option).
+        """
+        if not errors and tangential is None:
+            return self.base
+        data = copy.deepcopy(self._raw)
+        planets = data["planets"]
+        new: dict[int, dict[str, Any]] = {int(e["planet"]): dict(e)
+                                          for e in (planets.get("errors") or [])}
+        origin: dict[int, str] = {}
+        for e in errors:
+            new[e.planet] = {"planet": e.planet, "radial_um": e.radial_um,
+                             "tangential_um": e.tangential_um}
+            origin[e.planet] = f"{keys[0]} {e.text}"
+        if tangential is not None:
+            p, value = tangential
+            entry = dict(new.get(p, {"planet": p}))
+            entry["tangential_um"] = value
+            new[p] = entry
+            origin[p] = f"{keys[1]} planet {p} at {value:g} um"
+        order = sorted(new)
+        planets["errors"] = [new[p] for p in order]
+        try:
+            return parse_config(data, source=str(self.path))
+        except ConfigError as exc:
+            prefix = "planets.errors["
+            if exc.key.startswith(prefix):
+                p = order[int(exc.key[len(prefix):].split("]")[0])]
+                if p in origin:
+                    field = exc.key.split("].", 1)[-1]
+                    raise UsageError(origin[p], f"{field}: {exc.reason}") from None
+            raise
+
+
+def config_with_errors(config: str, errors: Sequence[ErrorSpec],
+                       tangential: tuple[int, float] | None = None) -> GearboxConfig:
+    """The config ``config`` with planet errors replaced; see :class:`ConfigVariants`."""
+    return ConfigVariants(config).with_errors(errors, tangential)
 
 
 def _model(cfg: GearboxConfig):
@@ -481,18 +494,21 @@ def static_rows(config: str, torques: Sequence[float], errors: Sequence[ErrorSpe
         ``{"config", "n_planets", "results": [row, ...]}``, rows as in ``static --json``.
     """
     from . import static
-    _check_planets(config, errors, sweep)
-    points: list[tuple[float | None, float]] = []
+    variants = ConfigVariants(config)
+    _check_planets(variants.base.n_planets, errors, sweep)
     if sweep is None:
-        points = [(None, t) for t in torques]
-        models = {None: _model(config_with_errors(config, errors))}
+        points: list[tuple[float | None, float]] = [(None, t) for t in torques]
+        models = {None: _model(variants.with_errors(errors))}
     else:
         points = [(e, t) for e in sweep.values_um for t in torques]
-        models = {e: _model(config_with_errors(config, errors, (sweep.planet, e)))
-                  for e in sweep.values_um}
-    first = next(iter(models.values()))
+        # validate every sweep point before solving anything
+        configs = {e: variants.with_errors(errors, (sweep.planet, e)) for e in sweep.values_um}
+        models = {}
+    first = _model(variants.with_errors(errors))
     rows = []
     for e, t in _progress(points, progress, "static"):
+        if e not in models:
+            models = {e: _model(configs[e])}         # one sweep point at a time
         model = models[e]
         n = model.n_planets
         res = static.solve_static(model, t)
@@ -511,8 +527,7 @@ def static_rows(config: str, torques: Sequence[float], errors: Sequence[ErrorSpe
     return {"config": first.config.name, "n_planets": first.n_planets, "results": rows}
 
 
-def _check_planets(config: str, errors: Sequence[ErrorSpec], sweep: SweepSpec | None) -> None:
-    n = _load(config).n_planets
+def _check_planets(n: int, errors: Sequence[ErrorSpec], sweep: SweepSpec | None) -> None:
     for e in errors:
         if not 1 <= e.planet <= n:
             raise UsageError(f"--error {e.text}", f"planet must be between 1 and {n}, got "
@@ -718,6 +733,9 @@ def _plot(draw: Callable[[Path], Path], path: str) -> Path:
         raise UsageError("--plot", f"cannot write {path!r}: {exc}") from None
 
 
+# Subcommands whose arguments go unparsed to another program's main(argv).
+_FORWARD = {"node": "ros_args", "replay": "replay_args"}
+
 _PARSERS: tuple[Callable[[Any], None], ...] = (
     _parser_describe, _parser_modes, _parser_static, _parser_demo, _parser_node,
     _parser_replay,
@@ -749,18 +767,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         0 on success, 2 on a bad config or argument (one line on stderr).
     """
+    argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    args = parser.parse_args(argv)
+    node_help = argv[:1] == ["node"] and argv[1:2] in (["-h"], ["--help"])
+    if argv and argv[0] in _FORWARD and not node_help:
+        # forwarded verbatim: argparse would take ROS's or replay's options for ours
+        args = argparse.Namespace(command=argv[0], **{_FORWARD[argv[0]]: argv[1:]})
+        args.run = {"node": cmd_node, "replay": cmd_replay}[argv[0]]
+    else:
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:           # --help, --version or a usage error
+            return _exit_code(exc)
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
     try:
         return args.run(args)
+    except SystemExit as exc:               # a forwarded program's own argparse
+        return _exit_code(exc)
     except (ConfigError, UsageError) as exc:
         print(f"error: {exc.key}: {exc.reason}", file=sys.stderr)
     except ValueError as exc:
         print(f"error: {args.command}: {exc}", file=sys.stderr)
     return 2
+
+
+def _exit_code(exc: SystemExit) -> int:
+    if exc.code is None:
+        return 0
+    return exc.code if isinstance(exc.code, int) else 2
 
 
 if __name__ == "__main__":
