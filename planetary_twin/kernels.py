@@ -210,12 +210,13 @@ def _deflections(x, w_val, w_idx, sep, defl):
 @njit(cache=True, fastmath=_FAST)
 def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext, flags, n,
               psi, rc, ex, ey, sep, gp, k_mean, w_val, w_idx, line_cache, w_sun, w_ring,
-              tol_force, relax, max_iter, stats, snap, rec, rec_stride, theta):
+              tol_force, relax, max_iter, stats, snap, rec, rec_stride, theta, inv_nominal):
     """Advance ``nsteps`` Newmark steps of size ``dt``; returns 0, or a failure code.
 
     state = [t, theta_sun, theta_ring, n_iterations_total, n_steps_total, rec_count,
-    worst_residual]; stats (2N, 6) accumulates max force, min force, sum force, sum
-    contact length, contact-loss count, and (row 0, col 5) the step count; snap (2N, 4)
+    worst_residual]; stats (2N, 8) accumulates max force, min force, sum force, sum
+    contact length, contact-loss count, (row 0, col 5) the step count, and max and min
+    of force * inv_nominal (the dynamic load ratio at the current torque); snap (2N, 4)
     receives force, deflection, deflection rate and contact length of the last step.
     theta (1,) carries the estimated contraction rate of the fixed point across calls.
     Failure codes: 1 no convergence, 2 non-finite state.
@@ -366,6 +367,12 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext
                 stats[m, 1] = fm
             stats[m, 2] += fm
             stats[m, 3] += length[m]
+            if inv_nominal > 0.0:     # dynamic load ratio against the current torque
+                r = fm * inv_nominal
+                if r > stats[m, 6]:
+                    stats[m, 6] = r
+                if r < stats[m, 7]:
+                    stats[m, 7] = r
             if fm <= 0.0:
                 stats[m, 4] += 1.0
             rate = 0.0

@@ -57,8 +57,8 @@ class WindowStats:
     max_force: np.ndarray
     min_force: np.ndarray
     mean_force: np.ndarray
-    max_dlr: np.ndarray          # max force / nominal static force of the errorless set
-    min_dlr: np.ndarray
+    max_dlr: np.ndarray          # max of force / nominal static force of the errorless set
+    min_dlr: np.ndarray          # at the torque of each step (NaN if never loaded)
     planet_share: np.ndarray     # (N,) mean sun-mesh force share, 1/N when perfect
     kgamma: float                # N * max share
     contact_loss: np.ndarray     # (2N,) bool: lost contact at least once
@@ -234,6 +234,7 @@ class Stepper:
         dt = interval / nsteps
         a_inv, a_mat, c_tot, f_ext = self._operators(dt, omega_c, float(torque))
         tol_force = max(self.tol * self.model.nominal_mesh_force(max(torque, 1e-9)), 1e-6)
+        inv_nominal = 1.0 / self.model.nominal_mesh_force(torque) if torque > 0 else 0.0
         if self._ref is None:
             code = kernels.run_steps(
                 nsteps, dt, self._state, self.x, self.v, self.acc, a_inv, self._a_inv_t,
@@ -242,10 +243,10 @@ class Stepper:
                 self.model.error_radial, self.model.error_tangential, self.model.separation,
                 self._gp, self._k_mean, self._w_val, self._w_idx, self._line_cache, w_sun,
                 w_ring, tol_force, self.relaxation, self.max_iter, self._stats, self._snap,
-                self._rec, self._rec_every, self._theta)
+                self._rec, self._rec_every, self._theta, inv_nominal)
         else:
             code = self._run_reference(nsteps, dt, a_mat, c_tot, f_ext, w_sun, w_ring,
-                                       tol_force)
+                                       tol_force, inv_nominal)
         self._torque_time += torque * nsteps * dt
         if code:
             self.status = "failed"
@@ -307,7 +308,8 @@ class Stepper:
                     cache[m] = out[0], out[2], out[3], out[4]
         return w_val, w_idx, cache
 
-    def _run_reference(self, nsteps, dt, a_mat, c_tot, f_ext, w_sun, w_ring, tol_force):
+    def _run_reference(self, nsteps, dt, a_mat, c_tot, f_ext, w_sun, w_ring, tol_force,
+                       inv_nominal):
         st = self._state
         ref = self._ref
         for _ in range(nsteps):
@@ -332,6 +334,9 @@ class Stepper:
             s[:, 3] += length
             s[:, 4] += force <= 0
             s[0, 5] += 1
+            if inv_nominal > 0:
+                s[:, 6] = np.maximum(s[:, 6], force * inv_nominal)
+                s[:, 7] = np.minimum(s[:, 7], force * inv_nominal)
             _, w, _ = ref.operator(self.x, th_s, th_r)
             self._snap[:] = np.column_stack([force, defl, w @ self.v, length])
             if self._rec_every and int(st[4]) % self._rec_every == 0 and st[5] < len(self._rec):
@@ -357,7 +362,7 @@ class Stepper:
         """
         n = self._n
         if not hasattr(self, "_stats"):
-            self._stats = np.zeros((2 * n, 6))
+            self._stats = np.zeros((2 * n, 8))
         s = self._stats
         count = int(s[0, 5])
         duration = self.t - getattr(self, "_window_t0", self.t)
@@ -366,10 +371,12 @@ class Stepper:
             mean = s[:, 2] / count
             total = mean[:n].sum()
             share = mean[:n] / total if total > 0 else np.full(n, np.nan)
-            nominal = self.model.nominal_mesh_force(mean_torque) if mean_torque > 0 else np.nan
+            loaded = np.isfinite(s[:, 6])
+            max_dlr = np.where(loaded, s[:, 6], np.nan)
+            min_dlr = np.where(loaded, s[:, 7], np.nan)
             width = self.params.width / self.params.cos_bb if self.params else np.nan
             out = WindowStats(duration, count, s[:, 0].copy(), s[:, 1].copy(), mean,
-                              s[:, 0] / nominal, s[:, 1] / nominal, share,
+                              max_dlr, min_dlr, share,
                               float(n * np.max(share)), s[:, 4] > 0,
                               s[:, 3] / count / width, mean_torque)
         else:
@@ -377,9 +384,9 @@ class Stepper:
             out = WindowStats(0.0, 0, nan, nan, nan, nan, nan, np.full(n, np.nan), math.nan,
                               np.zeros(2 * n, bool), nan, 0.0)
         if reset:
-            s[:, 0] = -np.inf
-            s[:, 1] = np.inf
-            s[:, 2:] = 0.0
+            s[:, 0] = s[:, 6] = -np.inf
+            s[:, 1] = s[:, 7] = np.inf
+            s[:, 2:6] = 0.0
             self._window_t0 = self.t
             self._torque_time = 0.0
         return out
