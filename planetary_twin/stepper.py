@@ -145,6 +145,7 @@ class Stepper:
         self._rec_every = int(record_every)
         self._rec = np.zeros((int(record_capacity), 1 + model.ndof + 4 * n))
         self._cache_key = None
+        self._stats = np.zeros((2 * n, 8))
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -167,6 +168,7 @@ class Stepper:
         self._initialised = False
         self._snap = np.zeros((2 * self._n, 4))
         self._torque_time = 0.0
+        self._window_t0 = t
         self.window_stats(reset=True)
         self._state[5] = 0
 
@@ -361,11 +363,9 @@ class Stepper:
             Start a new window after reading this one.
         """
         n = self._n
-        if not hasattr(self, "_stats"):
-            self._stats = np.zeros((2 * n, 8))
         s = self._stats
         count = int(s[0, 5])
-        duration = self.t - getattr(self, "_window_t0", self.t)
+        duration = self.t - self._window_t0
         mean_torque = self._torque_time / duration if duration > 0 else 0.0
         if count:
             mean = s[:, 2] / count
