@@ -699,6 +699,16 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return int(replay.main(args.replay_args) or 0)
 
 
+# ---------------------------------------- stiffness / simulate / sweep (lead)
+def _parser_studies(sub) -> None:
+    """The dynamic studies, declared in :mod:`planetary_twin.cli_studies`."""
+    try:
+        from . import cli_studies
+    except ImportError:          # the CLI still works without the dynamic studies
+        return
+    cli_studies.register(sub)
+
+
 # ------------------------------------------------------------------- plumbing
 def _config_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", nargs="?", default="default", metavar="CONFIG",
@@ -737,8 +747,8 @@ def _plot(draw: Callable[[Path], Path], path: str) -> Path:
 _FORWARD = {"node": "ros_args", "replay": "replay_args"}
 
 _PARSERS: tuple[Callable[[Any], None], ...] = (
-    _parser_describe, _parser_modes, _parser_static, _parser_demo, _parser_node,
-    _parser_replay,
+    _parser_describe, _parser_modes, _parser_static, _parser_studies, _parser_demo,
+    _parser_node, _parser_replay,
 )
 
 

@@ -211,3 +211,10 @@ def test_progress_bar_only_on_a_terminal(monkeypatch):
     assert cli._progress(items[:5], True, "x") == items[:5]   # too few points
     bar = cli._progress(items, True, "x")
     assert bar is not items and list(bar) == items
+
+
+def test_study_subcommands_registered(capsys):
+    pytest.importorskip("planetary_twin.cli_studies")
+    for sub in ("stiffness", "simulate", "sweep"):
+        assert main([sub, "--help"]) == 0
+        assert f"planetary-twin {sub}" in capsys.readouterr().out
