@@ -8,6 +8,7 @@ Unit conversions happen here and only here: a key says its unit
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass, field
 from importlib import resources
@@ -207,7 +208,8 @@ def _check(data: Any, schema: str, path: str) -> dict[str, Any]:
     spec = _SCHEMAS[schema]
     for key in data:
         if key not in spec:
-            close = [k for k in spec if k.split("_")[0] == str(key).split("_")[0]]
+            close = ([k for k in spec if k.split("_")[0] == str(key).split("_")[0]]
+                     or difflib.get_close_matches(str(key), list(spec), n=1, cutoff=0.6))
             hint = f"; did you mean {close[0]!r}?" if close else ""
             raise ConfigError(_join(path, key), f"unknown key{hint} (allowed: "
                               f"{', '.join(sorted(spec))})")

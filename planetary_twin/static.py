@@ -206,6 +206,10 @@ def sun_torque_balance(model: Model, result: StaticResult) -> float:
 
 
 def reaction_torques(model: Model, result: StaticResult) -> dict[str, float]:
-    """Torques carried by the supports of ring and carrier [N m] (statics check)."""
+    """Torques that ring and carrier put on their torsional supports [N m] (k θ).
+
+    For an errorless set with a torsionally free sun, ring + carrier = +T (the input
+    torque): the ring's is T Z_r/Z_s in magnitude, the carrier's T (1 + Z_r/Z_s).
+    """
     return {b: float(model.support[b][2] * result.x[body_index(b) + 2])
             for b in ("ring", "carrier")}

@@ -9,8 +9,10 @@
 #   0, 89.0909, 180, 269.0909 deg;
 # - floating sun: 1e6 N/m radial bearing stiffness (the pins, ring and carrier as
 #   in case 2).
-# The paper's Fig. 7 adds a 70 um tangential error on planet 1:
-#   planetary-twin static case1 --torque 100,200,500,1000 --error 1:0:70
+# The paper's Fig. 7 adds a 70 um tangential error on planet 1; with our sign convention
+# (docs/conventions.md) the one that leaves only two planets loaded at low torque
+# (planets 1 and 3) is planet 1 behind its pinhole:
+#   planetary-twin static case1 --torque 100,200,500,1000 --error 1:0:-70
 name: "Gu & Velex 2012, Table 1 case 1 (experimental set, floating sun)"
 description: "73/26/125 helical planetary, 4 planets, floating sun, rotating carrier"
 gears:
