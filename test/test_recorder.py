@@ -339,6 +339,9 @@ def test_open_errors_name_the_path(tmp_path):
     assert err.value.path == blocker / 'bag'
     with pytest.raises(RecorderError, match='already exists'):
         McapRecorder(tmp_path)
+    import gc
+    gc.collect()
+    assert not (tmp_path / 'metadata.yaml').exists()     # an existing directory is left alone
     (tmp_path / 'old.mcap').write_bytes(b'')
     with pytest.raises(RecorderError, match='already exists'):
         McapRecorder(tmp_path / 'old.mcap')

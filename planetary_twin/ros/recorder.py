@@ -668,8 +668,8 @@ class McapRecorder:
             custom_data=self._custom_data)
 
     def _write_metadata_yaml(self) -> None:
-        if self.single_file or not self.path.is_dir():
-            return
+        if self.single_file or not self._files or not self.path.is_dir():
+            return          # (no files: the directory is not ours, e.g. it existed)
         target = self.path / 'metadata.yaml'
         tmp = self.path / 'metadata.yaml.tmp'
         try:
