@@ -1,8 +1,9 @@
 """Helpers for the node tests: an isolated ROS 2 environment and a driver node.
 
-The driver publishes /clock, input_speed and input_torque and collects the twin's
-outputs over real DDS (loopback only, a domain id of its own per test run).
-Conditions are awaited by spinning, never by sleeping for a fixed time.
+The driver publishes /clock, input_speed and input_torque through the package's bag
+player (planetary_twin.ros.player.BagPlayer, shared with ``planetary-twin demo``) and
+collects the twin's outputs over real DDS (loopback only, a domain id of its own per
+test run). Conditions are awaited by spinning, never by sleeping for a fixed time.
 """
 
 from __future__ import annotations
@@ -22,10 +23,10 @@ os.environ['ROS_DOMAIN_ID'] = os.environ['PTW_TEST_DOMAIN_ID']
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from std_msgs.msg import Float64  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+
+from planetary_twin.ros.player import BagPlayer  # noqa: E402
 
 DOMAIN_ID = int(os.environ['PTW_TEST_DOMAIN_ID'])
 WAIT_S = 30.0      # upper bound for a condition that should hold within milliseconds
@@ -59,9 +60,8 @@ class Driver:
     def __init__(self, context, prefix: str = '') -> None:
         self.node = rclpy.create_node(f'ptw_driver_{os.getpid()}', context=context)
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        self.clock_pub = self.node.create_publisher(Clock, '/clock', 10)
-        self.speed_pub = self.node.create_publisher(Float64, prefix + 'input_speed', 10)
-        self.torque_pub = self.node.create_publisher(Float64, prefix + 'input_torque', 10)
+        self.player = BagPlayer(self.node, prefix)
+        self.clock_pub, self.speed_pub, self.torque_pub = self.player.publishers
         self.received = {'mesh_forces': [], 'mesh_forces/max': [], 'load_sharing': [],
                          'diagnostics': []}
         for topic, msg_type in (('mesh_forces', JointState), ('mesh_forces/max', JointState),
@@ -70,21 +70,19 @@ class Driver:
                                           self.received[topic].append, qos)
         self.node.create_subscription(DiagnosticArray, '/diagnostics',
                                       self.received['diagnostics'].append, qos)
-        self.t_ns = 0
+
+    @property
+    def t_ns(self) -> int:
+        """Last /clock value published [ns]."""
+        return self.player.t_ns
 
     def publish_clock(self, t_ns: int) -> None:
         """Publish /clock at ``t_ns``."""
-        msg = Clock()
-        msg.clock.sec, msg.clock.nanosec = divmod(int(t_ns), 1_000_000_000)
-        self.clock_pub.publish(msg)
-        self.t_ns = int(t_ns)
+        self.player.publish_clock(t_ns)
 
     def publish_inputs(self, speed: float | None, torque: float | None) -> None:
         """Publish one speed and/or torque sample (None: do not publish that one)."""
-        if speed is not None:
-            self.speed_pub.publish(Float64(data=float(speed)))
-        if torque is not None:
-            self.torque_pub.publish(Float64(data=float(torque)))
+        self.player.publish_inputs(speed, torque)
 
     def latest_diagnostics(self) -> dict:
         """The last DiagnosticArray received, as {name: DiagnosticStatus}."""

@@ -1,14 +1,14 @@
 """Live replay: the bundled bag played into a running node with sim time gives the same
 load sharing as the offline replay.
 
-The test player reads the bag and publishes, for every recorded time t, /clock = t and
-then the speed and torque recorded at t (lock-step with the node's clock, so the
-result does not depend on the machine's speed). The node runs with skip_ahead false.
+The player (planetary_twin.ros.player, the one ``planetary-twin demo`` uses) reads the
+bag; for every recorded time t the test publishes /clock = t and then the speed and
+torque recorded at t, lock-step with the node's clock, so the result does not depend
+on the machine's speed. The node runs with skip_ahead false.
 Tolerance (docs/node.md): per-planet share within 1e-6 and Kγ within 1e-5 of the
 offline replay, window by window; in practice they agree to rounding.
 """
 
-from collections import defaultdict
 from pathlib import Path
 
 import pytest
@@ -19,7 +19,8 @@ from node_harness import (Driver, make_context, make_executor, remove_new_shm, s
 import rclpy
 from rclpy.parameter import Parameter
 
-from planetary_twin.replay import read_inputs, replay_bag
+from planetary_twin.replay import replay_bag
+from planetary_twin.ros.player import read_frames
 from planetary_twin.ros.node import TwinNode
 
 BAG = Path(__file__).resolve().parent.parent / 'planetary_twin' / 'data' / 'default_input.mcap'
@@ -28,12 +29,9 @@ KGAMMA_TOL = 1e-5
 
 
 def _play(run, path):
-    """Publish the bag's inputs at their recorded times on /clock."""
-    by_time = defaultdict(dict)
-    for t_ns, channel, value, _, _ in read_inputs(path):
-        by_time[t_ns][channel] = value
-    for t_ns in sorted(by_time):
-        run.step(t_ns, by_time[t_ns].get('speed'), by_time[t_ns].get('torque'))
+    """Publish the bag's inputs at their recorded times on /clock, lock-step."""
+    for frame in read_frames(path):
+        run.step(frame.clock_ns, frame.speed, frame.torque)
     run.settle()
 
 
