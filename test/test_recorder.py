@@ -482,3 +482,43 @@ def test_resolve_topic():
     assert resolve_topic('/diagnostics', '/gearbox') == '/diagnostics'
     with pytest.raises(ValueError):
         resolve_topic('~/x')
+
+
+def test_concurrent_writers(tmp_path):
+    import threading
+
+    rec = McapRecorder(tmp_path / 'threads.mcap', chunk_size=4096)
+    for k in range(4):
+        rec.add_topic(f'/t{k}', 'std_msgs/msg/Float64')
+
+    def worker(k):
+        for i in range(500):
+            rec.write(f'/t{k}', float64_cdr(i), T0 + i * 1000 + k)
+
+    threads = [threading.Thread(target=worker, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    rec.close()
+    counts, msgs = rosbags_read(tmp_path / 'threads.mcap')
+    assert {t: c for t, (_, c) in counts.items()} == {f'/t{k}': 500 for k in range(4)}
+    for k in range(4):
+        assert [m.data for t, _, m in msgs if t == f'/t{k}'] == [float(i) for i in range(500)]
+
+
+def test_flush_and_chunk_interval_put_data_on_disk_before_close(tmp_path):
+    path = tmp_path / 'open.mcap'
+    rec = McapRecorder(path, chunk_interval_s=0.05)     # chunk_size far from reached
+    rec.add_topic('/a', 'std_msgs/msg/Float64')
+    rec.write('/a', float64_cdr(1.0), T0)
+    assert recovery.scan(path).messages == []           # still in the chunk in progress
+    time.sleep(0.06)
+    rec.write('/a', float64_cdr(2.0), T0 + 1)            # the chunk is old: written
+    assert len(recovery.scan(path).messages) == 2 and rec.stats.chunks == 1
+    rec.write('/a', float64_cdr(3.0), T0 + 2)
+    rec.flush()
+    found = recovery.scan(path)
+    assert not found.finished and len(found.messages) == 3 and found.chunks == 2
+    rec.close()
+    assert recovery.scan(path).finished

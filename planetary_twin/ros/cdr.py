@@ -2,11 +2,12 @@
 
 The trap (measured with rclpy 7.1.6 / rmw_fastrtps on Jazzy):
 ``rclpy.serialization.serialize_message`` returns the buffer length that Fast DDS
-*estimates* for the message, not the length it serialized. The estimate aligns
-before every array, also an empty one, so each empty ``float64[]`` (or other 8-byte
-element sequence) that follows a 4-byte-aligned position adds 4 bytes that are never
-written: a ``sensor_msgs/JointState`` with names and efforts but empty position and
-velocity comes out 8 bytes too long, the tail uninitialised memory. Inside the
+*estimates* for the message, not the length it serialized. The estimate reserves the
+alignment padding of a sequence's elements also when the sequence is empty, so every
+empty sequence of 8-byte elements (``float64[]``, ``int64[]``, ...) whose count ends at
+an offset that is not a multiple of 8 adds 4 bytes that are never written: a
+``sensor_msgs/JointState`` with names and efforts but empty position and velocity comes
+out 8 bytes too long (124 instead of 116), the tail uninitialised memory. Inside the
 payload the alignment padding bytes are uninitialised as well (the wire copy a
 ``raw=True`` subscription receives has them zeroed and is exactly as long as the
 payload, with no padding to a multiple of 4). ``rosbags`` refuses the longer record
