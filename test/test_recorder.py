@@ -230,12 +230,12 @@ def test_serialize_message_trap_is_fixed():
         cdr.exact(exact[:-3], 'sensor_msgs/msg/JointState')
 
 
-def test_dds_raw_bytes_match_byte_for_byte(tmp_path):
+def test_dds_raw_bytes_match_byte_for_byte(tmp_path, monkeypatch):
     """Payloads as a real raw=True subscription receives them over DDS."""
     from rclpy.node import Node
 
     domain = int(os.environ.get('PTW_TEST_DOMAIN_ID', random.randint(1, 101)))
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     context = rclpy.Context()
     context.init(domain_id=domain)
     sent = [joint_state(1), joint_state(2, position=False, velocity=False), joint_state(3, [])]
