@@ -1,0 +1,315 @@
+"""Dynamic behaviour of the streaming stepper (Newmark + fixed point + contact).
+
+Expected values are physical laws, not numbers produced by the code:
+kernels agree with each other; slow operation is quasi-static; a linear undamped
+system integrated by average-acceleration Newmark keeps its energy; the scheme is
+second order; the mean mesh moment on a torsionally free sun balances the input
+torque; centrifugal loads scale with Ω²; contact is unilateral; failures are
+reported, not hidden; the state is continuous across calls and speed changes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from planetary_twin.config import bundled_config_path, parse_config
+from planetary_twin.matrices import (bearing_stiffness, mass_diagonal, mean_mesh_stiffness,
+                                     mesh_vectors)
+from planetary_twin.mesh import mesh_state, mesh_params
+from planetary_twin.model import build_model
+from planetary_twin.static import solve_static
+from planetary_twin.stepper import Stepper, StepperError
+
+RPM = math.pi / 30
+
+
+def _raw(name: str) -> dict:
+    return yaml.safe_load(bundled_config_path(name).read_text(encoding="utf-8"))
+
+
+@pytest.fixture(scope="module")
+def default():
+    return build_model(parse_config(_raw("default")))
+
+
+def _period(model, rpm):
+    return 1.0 / model.mesh_frequency(rpm * RPM)
+
+
+# ------------------------------------------------------------------- kernels
+@pytest.mark.parametrize("geometry", ["constant", "varying"])
+def test_numba_and_numpy_kernels_agree(default, geometry):
+    forces = []
+    for kernel in ("numba", "numpy"):
+        s = Stepper(default, geometry=geometry, kernel=kernel, tol=1e-10, record_every=1,
+                    record_capacity=400)
+        s.advance(12 * _period(default, 3000), 3000 * RPM, 1000.0)
+        rec = s.records()
+        assert rec["t"].size == 288
+        forces.append(rec["force"])
+    scale = default.nominal_mesh_force(1000.0)
+    assert np.abs(forces[0] - forces[1]).max() <= 1e-6 * scale
+    assert np.ptp(forces[0][:, 0]) > 1e-3 * scale          # the forces do vary
+
+
+# ---------------------------------------------------------------- quasi-static
+@pytest.mark.parametrize("torque", [1000.0, 300.0])
+@pytest.mark.parametrize("geometry", ["constant", "varying"])
+def test_low_speed_shares_equal_quasi_static_shares(default, torque, geometry):
+    """At 30 rpm the dynamic shares are the static ones (also when planets 2 and 4 are
+    out of contact at 300 N·m). Constant geometry: within 1 % of each share. Varying
+    geometry moves the mean mesh stiffness of each mesh by a few % (the floating sun
+    sits ~0.18 mm off centre), so the static solution at mean stiffness is matched
+    within 1 % of the total load only."""
+    w = 30 * RPM
+    st = solve_static(default, torque, carrier_speed=default.speeds(w)[0])
+    s = Stepper(default, geometry=geometry)
+    tm = _period(default, 30)
+    s.advance(5 * tm, w, torque)
+    s.window_stats(reset=True)
+    s.advance(10 * tm, w, torque)
+    ws = s.window_stats()
+    if geometry == "constant":
+        np.testing.assert_allclose(ws.planet_share, st.planet_share, rtol=0.01, atol=1e-12)
+    else:
+        np.testing.assert_allclose(ws.planet_share, st.planet_share, atol=0.01)
+    np.testing.assert_array_equal(ws.contact_loss[:4], ~st.in_contact[:4])
+    if torque == 300.0:
+        assert list(st.in_contact[:4]) == [True, False, True, False]
+
+
+# --------------------------------------------------------------------- energy
+def _lumped(damping: bool = False) -> dict:
+    """A Lin-Parker-type lumped set (no teeth: constant mesh stiffness), fixed carrier."""
+    d = {
+        "name": "lumped energy test",
+        "planets": {"count": 3},
+        "reaction_member": "carrier",
+        "bodies": {
+            "sun": {"mass_kg": 3.0, "equivalent_mass_kg": 1.75, "base_radius_mm": 24.0},
+            "ring": {"mass_kg": 7.6, "equivalent_mass_kg": 8.1, "base_radius_mm": 89.0},
+            "carrier": {"mass_kg": 12.0, "equivalent_mass_kg": 6.8, "base_radius_mm": 60.0},
+            "planet": {"mass_kg": 1.9, "equivalent_mass_kg": 1.25, "base_radius_mm": 30.0},
+        },
+        "supports": {
+            "sun": {"x_n_per_m": 2e7, "y_n_per_m": 2e7, "theta_n_per_m": 0.0},
+            "ring": {"x_n_per_m": 1e8, "y_n_per_m": 1e8, "theta_n_per_m": 1e8},
+            "carrier": {"x_n_per_m": 5e7, "y_n_per_m": 5e7, "theta_n_per_m": 1e8},
+            "planet_pin_n_per_m": 1e7,
+        },
+        "mesh": {"sun_stiffness_n_per_m": 1e8, "ring_stiffness_n_per_m": 1e8,
+                 "sun_pressure_angle_deg": 20.0, "ring_pressure_angle_deg": 20.0},
+    }
+    if not damping:
+        d["damping"] = {"rayleigh_mass_per_s": 0.0, "rayleigh_stiffness_s": 0.0}
+    return d
+
+
+def test_energy_is_conserved_without_damping():
+    """Undamped, constant stiffness, fixed carrier. With zero torque every mesh sits at
+    zero deflection and any motion would open one (unilateral contact is not a linear
+    system), so a torque preloads the meshes; the motion about the static state is then
+    linear and ½ vᵀMv + ½ (x − x_s)ᵀ K (x − x_s) is an exact invariant of the
+    average-acceleration scheme."""
+    model = build_model(parse_config(_lumped()))
+    torque = 500.0
+    s = Stepper(model, geometry="constant")
+    w = 100 * RPM
+    s.advance(1e-6, w, torque)                       # initialise at the static solution
+    x_s = solve_static(model, torque).x
+    np.testing.assert_allclose(s.x, x_s, rtol=1e-9, atol=1e-15)
+    m = mass_diagonal(model)
+    wm = mesh_vectors(model)
+    k = bearing_stiffness(model) + (wm.T * mean_mesh_stiffness(model)) @ wm
+    rng = np.random.default_rng(3)
+    s.v = rng.normal(size=model.ndof) * 0.01 / np.sqrt(m)     # ~ 0.01 m/s per body
+    s.acc = np.zeros(model.ndof)        # consistent: at x_s, without damping, a = 0
+
+    def energy():
+        y = s.x - x_s
+        return 0.5 * s.v @ (m * s.v) + 0.5 * y @ k @ y
+
+    e0 = energy()
+    dt = s.time_step(w)
+    values = []
+    for _ in range(40):
+        s.advance(500 * dt, w, torque)
+        values.append(energy())
+        assert s.snapshot().in_contact.all()         # linear: every mesh kept closed
+    assert np.abs(np.array(values) / e0 - 1).max() < 1e-6
+    assert s.nstep >= 20000
+    # and it is the damping that would remove it
+    d = build_model(parse_config(_lumped(damping=True)))
+    sd = Stepper(d, geometry="constant")
+    sd.advance(1e-6, w, torque)
+    sd.v = rng.normal(size=d.ndof) * 0.01 / np.sqrt(m)
+    sd.acc = np.zeros(d.ndof)
+    y0 = 0.5 * sd.v @ (m * sd.v)
+    sd.advance(2000 * dt, w, torque)
+    y = sd.x - x_s
+    assert 0.5 * sd.v @ (m * sd.v) + 0.5 * y @ k @ y < 0.5 * y0
+
+
+def test_time_step_convergence_is_second_order(default):
+    """Error of the mesh-force history vs a fine-step reference: halving the step
+    divides it by ~4 (constant geometry, steady speed, from the static state)."""
+    rpm, torque, periods = 6000, 1000.0, 20
+    tm = _period(default, rpm)
+
+    def run(spm):
+        every = spm // 32
+        s = Stepper(default, geometry="constant", steps_per_mesh_period=spm, tol=1e-10,
+                    record_every=every, record_capacity=periods * 32 + 2)
+        s.advance(periods * tm, rpm * RPM, torque)
+        return s.records()
+
+    ref = run(1024)
+    errs = []
+    for spm in (64, 128):
+        r = run(spm)
+        np.testing.assert_allclose(r["t"], ref["t"], rtol=1e-9)
+        errs.append(np.abs(r["force"] - ref["force"]).max())
+    ratio = errs[0] / errs[1]
+    assert 3.0 < ratio < 5.5, (errs, ratio)
+    assert errs[1] < 0.05 * default.nominal_mesh_force(torque)
+
+
+# ---------------------------------------------------------------- equilibrium
+@pytest.mark.parametrize("geometry", ["constant", "varying"])
+def test_mean_sun_mesh_moment_balances_the_torque(default, geometry):
+    torque = 1000.0
+    s = Stepper(default, geometry=geometry)
+    tm = _period(default, 3000)
+    s.advance(100 * tm, 3000 * RPM, torque)
+    s.window_stats(reset=True)
+    s.advance(200 * tm, 3000 * RPM, torque)
+    ws = s.window_stats()
+    moment = ws.mean_force[:4].sum() * default.base_radius["sun"] * default.cos_beta_b
+    assert moment == pytest.approx(torque, rel=0.005)
+
+
+@pytest.fixture(scope="module")
+def errorless():
+    return build_model(parse_config(_raw("case2")))
+
+
+def _mean_state(model, geometry, rpm, torque):
+    s = Stepper(model, geometry=geometry)
+    tm = _period(model, rpm)
+    s.advance(100 * tm, rpm * RPM, torque)
+    s.window_stats(reset=True)
+    xs = []
+    for _ in range(100):
+        s.advance(tm, rpm * RPM, torque)
+        xs.append(s.x.copy())
+    return np.mean(xs, axis=0), s.window_stats()
+
+
+def test_centrifugal_deflection_grows_like_the_square_of_the_speed(errorless):
+    torque = 1000.0
+    x0, _ = _mean_state(errorless, "constant", 30, torque)
+    x1, _ = _mean_state(errorless, "constant", 5000, torque)
+    x2, _ = _mean_state(errorless, "constant", 10000, torque)
+    radial = slice(9, None, 3)
+    d1 = x1[radial] - x0[radial]
+    d2 = x2[radial] - x0[radial]
+    assert np.all(d1 > 0)                                  # outwards
+    np.testing.assert_allclose(d2 / d1, (10000 / 5000) ** 2, rtol=0.02)
+
+
+def test_centrifugal_deflection_shifts_contact_ratios_in_varying_geometry(errorless):
+    """Planets pushed outwards: the centre distance to the sun and the ring grows, so
+    the sun contact ratio falls and the ring one rises (Fig. 9); constant geometry
+    ignores the deflection."""
+    torque = 1000.0
+    lo = {g: _mean_state(errorless, g, 1000, torque)[1] for g in ("constant", "varying")}
+    hi = {g: _mean_state(errorless, g, 15000, torque)[1] for g in ("constant", "varying")}
+    dv = hi["varying"].mean_contact_ratio - lo["varying"].mean_contact_ratio
+    assert np.all(dv[:4] < -0.01) and np.all(dv[4:] > 0.01), dv
+    dc = hi["constant"].mean_contact_ratio - lo["constant"].mean_contact_ratio
+    np.testing.assert_allclose(dc, 0.0, atol=1e-9)
+
+
+# -------------------------------------------------------------------- contact
+def test_unloaded_meshes_lose_contact_and_carry_nothing(default):
+    """-200 µm on planet 1 at 100 N·m: planets 2 and 4 never touch."""
+    s = Stepper(default, geometry="varying", record_every=1, record_capacity=5000)
+    tm = _period(default, 3000)
+    s.advance(100 * tm, 3000 * RPM, 100.0)
+    ws = s.window_stats()
+    rec = s.records()
+    assert rec["force"].min() >= 0.0
+    assert ws.min_force.min() >= 0.0
+    for m in (1, 3, 5, 7):
+        assert ws.contact_loss[m]
+        assert ws.max_force[m] == 0.0
+    assert not ws.contact_loss[[0, 2]].any()
+    snap = s.snapshot()
+    assert not snap.in_contact[[1, 3]].any() and (snap.force[[1, 3]] == 0).all()
+
+
+# ------------------------------------------------------------------- failures
+def test_no_convergence_raises_a_clear_error_and_reset_recovers(default):
+    s = Stepper(default, geometry="varying", max_iter=1)
+    tm = _period(default, 3000)
+    t0 = time.monotonic()
+    with pytest.raises(StepperError, match="did not converge in 1 iteration"):
+        s.advance(10 * tm, 3000 * RPM, 1000.0)
+    assert s.status == "failed" and "converge" in s.message
+    with pytest.raises(StepperError, match="reset"):
+        s.advance(tm, 3000 * RPM, 1000.0)
+    assert time.monotonic() - t0 < 10.0
+    s.reset()
+    assert s.status == "ok" and s.message == ""
+    s.max_iter = 50
+    s.advance(10 * tm, 3000 * RPM, 1000.0)
+    assert s.status == "ok" and np.isfinite(s.snapshot().force).all()
+
+
+# ----------------------------------------------------------------- continuity
+@pytest.mark.parametrize("geometry", ["constant", "varying"])
+def test_two_half_intervals_equal_one_interval(default, geometry):
+    tm = _period(default, 3000)
+    a = Stepper(default, geometry=geometry)
+    b = Stepper(default, geometry=geometry)
+    a.advance(20 * tm, 3000 * RPM, 800.0)
+    b.advance(10 * tm, 3000 * RPM, 800.0)
+    b.advance(10 * tm, 3000 * RPM, 800.0)
+    assert a.nstep == b.nstep
+    assert a.t == pytest.approx(b.t, rel=1e-14)
+    np.testing.assert_allclose(b.x, a.x, rtol=1e-9, atol=1e-16)
+    np.testing.assert_allclose(b.v, a.v, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(b.snapshot().force, a.snapshot().force, rtol=1e-9)
+
+
+def test_speed_change_keeps_the_mesh_phase_continuous(default):
+    """The rigid angles are the integral of the speed, so the contact lines continue
+    from where they were: after T1 at Ω1 and T2 at Ω2 the sun has turned
+    Ω1,rel T1 + Ω2,rel T2 relative to the carrier (not Ω2,rel (T1 + T2))."""
+    s = Stepper(default, geometry="constant")
+    w1, w2 = 3000 * RPM, 4500 * RPM
+    t1 = 7.3 * _period(default, 3000)
+    t2 = 5.1 * _period(default, 4500)
+    s.advance(t1, w1, 1000.0)
+    before = s.snapshot().contact_length
+    s.advance(1e-3 * _period(default, 4500), w2, 1000.0)
+    after = s.snapshot().contact_length
+    s.advance(t2, w2, 1000.0)
+    rel1, rel2 = default.speeds(w1)[1], default.speeds(w2)[1]
+    ring1, ring2 = default.speeds(w1)[2], default.speeds(w2)[2]
+    total = t1 + 1e-3 * _period(default, 4500) + t2
+    th_s, th_r = s.rigid_angles
+    assert th_s == pytest.approx(rel1 * t1 + rel2 * (total - t1), rel=1e-12)
+    assert th_r == pytest.approx(ring1 * t1 + ring2 * (total - t1), rel=1e-12)
+    assert abs(th_s - rel2 * total) > 0.1       # a restart of the phase would differ
+    # the contact length at the end is the one of those angles
+    st = mesh_state(default, mesh_params(default), th_s, th_r)
+    np.testing.assert_allclose(s.snapshot().contact_length, st["length"], rtol=1e-9)
+    # and barely moves across the change
+    line = default.geometry.face_width / default.cos_beta_b
+    assert np.abs(after - before).max() < 0.01 * line
