@@ -37,10 +37,10 @@ def _grid(ax) -> None:
     ax.set_axisbelow(True)
 
 
-def _save(fig: Figure, path: str | Path) -> Path:
+def _save(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=110)
+    fig.savefig(p, dpi=dpi)
     return p
 
 
@@ -56,7 +56,8 @@ def _rpm_axis(ax) -> None:
     sec.set_xlabel("sun speed [rpm]")
 
 
-def stiffness_figure(study, path: str | Path, title: str | None = None) -> Path:
+def stiffness_figure(study, path: str | Path, title: str | None = None,
+                     dpi: int = 110) -> Path:
     """Mesh stiffness functions, sun meshes and ring meshes in two panels.
 
     Parameters
@@ -65,6 +66,7 @@ def stiffness_figure(study, path: str | Path, title: str | None = None) -> Path:
     path : str or Path
         Output file (the suffix selects the format).
     title : str, optional
+    dpi : int
 
     Returns
     -------
@@ -98,11 +100,11 @@ def stiffness_figure(study, path: str | Path, title: str | None = None) -> Path:
     fig.suptitle(title or f"Mesh stiffness, {geo} geometry, sun at "
                  f"{study.sun_speed:.4g} rad/s ({study.sun_speed / _RPM:.0f} rpm){extra}",
                  fontsize=10)
-    return _save(fig, path)
+    return _save(fig, path, dpi)
 
 
 def simulation_figure(result, path: str | Path, periods: float = 6.0,
-                      title: str | None = None) -> Path:
+                      title: str | None = None, dpi: int = 110) -> Path:
     """Steady-state forces, stiffness and centre trajectories of one run (Fig. 14).
 
     Panels: sun-mesh and ring-mesh normal forces and mesh stiffness over the last
@@ -117,6 +119,7 @@ def simulation_figure(result, path: str | Path, periods: float = 6.0,
     periods : float
         Mesh periods shown in the time panels.
     title : str, optional
+    dpi : int
 
     Returns
     -------
@@ -198,10 +201,11 @@ def simulation_figure(result, path: str | Path, periods: float = 6.0,
         f"({result.sun_speed / _RPM:.0f} rpm), {result.torque:g} N·m; window "
         f"{st.duration:.4g} s: K\u03b3 = {st.kgamma:.3f}, max DLR = "
         f"{np.nanmax(st.max_dlr):.3f}"), fontsize=10)
-    return _save(fig, path)
+    return _save(fig, path, dpi)
 
 
-def sweep_figure(result, path: str | Path, title: str | None = None) -> Path:
+def sweep_figure(result, path: str | Path, title: str | None = None,
+                 dpi: int = 110) -> Path:
     """Max / min dynamic load ratio per mesh and mean contact ratios vs sun speed.
 
     Panels: sun meshes (Fig. 8, 11), ring meshes, mean contact ratio of every mesh
@@ -212,6 +216,7 @@ def sweep_figure(result, path: str | Path, title: str | None = None) -> Path:
     result : planetary_twin.studies.SweepResult
     path : str or Path
     title : str, optional
+    dpi : int
 
     Returns
     -------
@@ -253,10 +258,10 @@ def sweep_figure(result, path: str | Path, title: str | None = None) -> Path:
     fig.suptitle(title or f"Speed sweep, {result.geometry} geometry, {result.torque:g} N·m, "
                  f"continuation from the {result.continuation} "
                  f"{'solution' if result.continuation == 'static' else 'speed'}", fontsize=10)
-    return _save(fig, path)
+    return _save(fig, path, dpi)
 
 
-def convergence_figure(results, path: str | Path) -> Path:
+def convergence_figure(results, path: str | Path, dpi: int = 110) -> Path:
     """Relative error of the max DLR versus steps per mesh period (log-log).
 
     Parameters
@@ -264,6 +269,7 @@ def convergence_figure(results, path: str | Path) -> Path:
     results : sequence of planetary_twin.studies.ConvergenceResult
         One per geometry.
     path : str or Path
+    dpi : int
 
     Returns
     -------
@@ -289,4 +295,4 @@ def convergence_figure(results, path: str | Path) -> Path:
                  fontsize=10)
     ax.legend(fontsize=7, ncol=2)
     _grid(ax)
-    return _save(fig, path)
+    return _save(fig, path, dpi)
