@@ -5,7 +5,8 @@ Subcommands (``planetary-twin SUBCOMMAND --help`` for each)::
     describe  derived geometry and lumped parameters of a gearbox
     modes     natural frequencies and mode types
     static    quasi-static planet load sharing (+ closed form), optional figure
-    demo      offline study of a gearbox: summary, modes, load sharing, figure
+    demo      the live twin: node + bag played over DDS, summary, figure
+              (--offline: offline study: summary, modes, load sharing, figure)
     node      the ROS 2 node (needs rclpy)
     replay    replay an MCAP bag through the twin
 
@@ -611,19 +612,65 @@ DEMO_TORQUES = tuple(float(t) for t in range(100, 1001, 100))
 
 
 def _parser_demo(sub) -> None:
-    p = sub.add_parser("demo", help="offline study of a gearbox (the README's main job)",
-                       description="Offline study of a gearbox (default: the bundled default "
-                       "gearbox): summary of the derived parameters, the lowest modes, "
-                       "quasi-static load sharing at 100..1000 N·m and its figure.")
-    _config_arg(p)
-    p.add_argument("--out", metavar="DIR", help="directory for the figure (default: a new "
-                   "temporary directory)")
+    p = sub.add_parser("demo", help="the live twin on the bundled bag (the README's main job)",
+                       description="The live twin: start the ROS 2 node (use_sim_time, "
+                       "recording), play a bag (default: the bundled 5 s speed ramp with "
+                       "torque steps) into it over DDS at real-time pace, stop it, and "
+                       "print the load sharing, Kγ, max dynamic load ratio per mesh and the "
+                       "node's real-time factor and lag, with the paths of the recording "
+                       "and of a figure. --offline: the former offline study instead.")
+    p.add_argument("config_pos", nargs="?", metavar="CONFIG", help=argparse.SUPPRESS)
+    p.add_argument("--config", help="gearbox YAML file or bundled name "
+                   f"({', '.join(sorted(bundled_configs()))}; default: default)")
+    p.add_argument("--geometry", choices=("varying", "constant"), default="varying",
+                   help="mesh geometry hypothesis of the node (default: varying)")
+    p.add_argument("--bag", metavar="FILE", help="input MCAP bag with input_speed, "
+                   "input_torque (std_msgs/Float64) and optionally /clock (default: the "
+                   "bundled planetary_twin/data/default_input.mcap)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: "
+                   "./planetary_twin_demo_<date>-<time> in the current directory; "
+                   "--offline: a new temporary folder)")
+    p.add_argument("--offline", action="store_true", help="offline study instead "
+                   "(no ROS): derived parameters, lowest modes, quasi-static load sharing "
+                   "at 100..1000 N·m and its figure")
     _json_arg(p)
     p.set_defaults(run=cmd_demo)
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """``demo [CONFIG]``: describe + modes + static load sharing with a figure."""
+    """``demo``: the live twin (:mod:`planetary_twin.ros.demo`), or ``--offline``."""
+    if args.config and args.config_pos and args.config != args.config_pos:
+        raise UsageError("--config", "given twice (CONFIG and --config)")
+    args.config = args.config or args.config_pos or "default"
+    if args.offline:
+        return cmd_demo_offline(args)
+    _load(args.config)                       # a bad config: one line, exit 2
+    try:
+        from .ros import demo
+    except ImportError as exc:
+        raise UsageError("demo", f"the live demo needs rclpy and the ROS message packages "
+                         f"({exc}); install the requirements, or run --offline") from None
+    say = (lambda line: print(line, file=sys.stderr, flush=True)) if args.json else \
+        (lambda line: print(line, flush=True))
+    config = "" if args.config == "default" else args.config
+    try:
+        summary = demo.run_demo(out=args.out, bag=args.bag, config=config,
+                                geometry=args.geometry, say=say)
+    except demo.DemoError as exc:
+        print(f"error: demo: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("planetary-twin demo: interrupted; the node was stopped", file=sys.stderr)
+        return 130
+    if args.json:
+        _print_json(summary)
+    else:
+        print(demo.format_summary(summary))
+    return 0
+
+
+def cmd_demo_offline(args: argparse.Namespace) -> int:
+    """``demo --offline``: describe + modes + static load sharing with a figure."""
     from . import modal
     model = _model(_load(args.config))
     d = model.describe()

@@ -136,14 +136,15 @@ def test_modes_plot(capsys, tmp_path):
     assert fig.read_bytes()[:8] == PNG
 
 
-def test_demo(capsys, tmp_path):
-    assert main(["demo", "--out", str(tmp_path)]) == 0
+def test_demo_offline(capsys, tmp_path):
+    # the live demo (the default) is tested in test_demo.py
+    assert main(["demo", "--offline", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     fig = tmp_path / "load_sharing_vs_torque.png"
     assert f"figure: {fig}" in out
     assert fig.read_bytes()[:8] == PNG
     assert "Lowest natural frequencies" in out and "1000.0" in out
-    d = _json(capsys, ["demo", "--out", str(tmp_path)])
+    d = _json(capsys, ["demo", "--offline", "--config", "default", "--out", str(tmp_path)])
     assert len(d["static"]["results"]) == 10
     assert set(d) >= {"describe", "modes", "static", "figure"}
 
