@@ -288,6 +288,9 @@ def convergence_figure(results, path: str | Path, dpi: int = 110) -> Path:
     ax.loglog(s, 0.3 * (s / 12.0) ** -2, color="0.4", linewidth=0.8, label="slope −2")
     ax.axhline(0.01, color="0.3", linewidth=0.8, linestyle=(0, (1, 2)), label="1 %")
     ax.axvline(24, color="0.6", linewidth=0.8)
+    ticks = [int(v) for v in results[0].steps_per_mesh_period[:-1]]
+    ax.set_xticks(ticks, [str(v) for v in ticks])
+    ax.set_xticks([], minor=True)
     ax.set_xlabel("time steps per mesh period")
     ax.set_ylabel("|max DLR / reference − 1| [-]")
     ax.set_title(f"Convergence of the max dynamic load ratio (reference: "
