@@ -21,6 +21,7 @@ folder unless set, and this interpreter's prefix added to ``AMENT_PREFIX_PATH``.
 
 from __future__ import annotations
 
+import contextlib
 import datetime
 import math
 import os
@@ -248,10 +249,6 @@ def run_demo(out: Optional[Path] = None, bag: Optional[Path] = None, config: str
     root = str(Path(planetary_twin.__file__).resolve().parent.parent)
     env['PYTHONPATH'] = os.pathsep.join([root] + [p for p in env.get('PYTHONPATH', '')
                                                   .split(os.pathsep) if p])
-    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
-                                           'ROS_LOG_DIR') if k in env})
-    if 'AMENT_PREFIX_PATH' in env:
-        os.environ['AMENT_PREFIX_PATH'] = env['AMENT_PREFIX_PATH']
     domain_id = int(env['ROS_DOMAIN_ID'])
 
     cmd = list(command) if command else node_command(recording, config_path, geometry,
@@ -265,7 +262,9 @@ def run_demo(out: Optional[Path] = None, bag: Optional[Path] = None, config: str
     try:
         say(f'  node started (pid {node.pid}, ROS_DOMAIN_ID {domain_id}, use_sim_time); '
             'waiting for it over DDS ...')
-        live = _play_live(node, frames, domain_id, rate, node_timeout_s, say)
+        with _environ(env, ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR',
+                            'AMENT_PREFIX_PATH')):
+            live = _play_live(node, frames, domain_id, rate, node_timeout_s, say)
         code, how = node.stop()
         if code != 0:
             raise DemoError(f'the node exited with status {code} after {how}; its log '
@@ -391,6 +390,21 @@ def _play_live(node: NodeProcess, frames, domain_id: int, rate: float, timeout_s
         if player_node is not None:
             player_node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+@contextlib.contextmanager
+def _environ(env: dict, keys: Sequence[str]):
+    """Set ``keys`` of ``env`` in os.environ (read by rclpy.init) for the block only."""
+    saved = {k: os.environ.get(k) for k in keys}
+    os.environ.update({k: env[k] for k in keys if k in env})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def _raise_on_sigterm():
