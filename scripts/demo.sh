@@ -13,4 +13,7 @@ case "$VENV" in
 esac
 
 bash "$ROOT/scripts/setup.sh"
-exec "$VENV/bin/planetary-twin" demo "$@"
+# `python -m` rather than the console script: `pip install -e .` honours setup.cfg's
+# [develop] script_dir (for colcon), which puts `planetary-twin` in
+# .venv/lib/planetary_twin/ instead of .venv/bin/.
+exec "$VENV/bin/python" -m planetary_twin.cli demo "$@"
