@@ -31,7 +31,7 @@ except ImportError:  # pragma: no cover
             return args[0]
         return lambda f: f
 
-__all__ = ["run_steps", "HAVE_NUMBA", "NEWMARK_BETA", "NEWMARK_GAMMA",
+__all__ = ["run_steps", "peak_between", "HAVE_NUMBA", "NEWMARK_BETA", "NEWMARK_GAMMA",
            "FLAG_VARYING", "FLAG_TIME_VARYING_K"]
 
 # Floating-point reassociation lets LLVM vectorise the dot products; NaN and infinity
@@ -210,7 +210,8 @@ def _deflections(x, w_val, w_idx, sep, defl):
 @njit(cache=True, fastmath=_FAST)
 def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext, flags, n,
               psi, rc, ex, ey, sep, gp, k_mean, w_val, w_idx, line_cache, w_sun, w_ring,
-              tol_force, relax, max_iter, stats, snap, rec, rec_stride, theta, inv_nominal):
+              tol_force, relax, max_iter, stats, snap, rec, rec_stride, theta, inv_nominal,
+              hist):
     """Advance ``nsteps`` Newmark steps of size ``dt``; returns 0, or a failure code.
 
     state = [t, theta_sun, theta_ring, n_iterations_total, n_steps_total, rec_count,
@@ -218,7 +219,8 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext
     contact length, contact-loss count, (row 0, col 5) the step count, and max and min
     of force * inv_nominal (the dynamic load ratio at the current torque); snap (2N, 4)
     receives force, deflection, deflection rate and contact length of the last step.
-    theta (1,) carries the estimated contraction rate of the fixed point across calls.
+    theta (1,) carries the estimated contraction rate of the fixed point across calls;
+    hist (2N, 2) the mesh forces of the last two steps (state[7] counts them, up to 2).
     Failure codes: 1 no convergence, 2 non-finite state.
     """
     ndof = x.shape[0]
@@ -359,20 +361,35 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext
         if worst > state[6]:
             state[6] = worst
         # statistics and snapshot
+        ready = state[7] >= 2.0
+        if state[7] < 2.0:
+            state[7] += 1.0
         for m in range(nm):
             fm = force_new[m]
-            if fm > stats[m, 0]:
-                stats[m, 0] = fm
-            if fm < stats[m, 1]:
-                stats[m, 1] = fm
+            # extremes: the samples, and the vertex of the parabola through the last
+            # three samples when the middle one is a local extremum of a mesh in
+            # contact (a peak between two steps is otherwise cut off)
+            hi = fm
+            lo = fm
+            if ready:
+                ext = peak_between(hist[m, 0], hist[m, 1], fm)
+                if ext > hi:
+                    hi = ext
+                if ext < lo:
+                    lo = ext
+            hist[m, 0] = hist[m, 1]
+            hist[m, 1] = fm
+            if hi > stats[m, 0]:
+                stats[m, 0] = hi
+            if lo < stats[m, 1]:
+                stats[m, 1] = lo
             stats[m, 2] += fm
             stats[m, 3] += length[m]
             if inv_nominal > 0.0:     # dynamic load ratio against the current torque
-                r = fm * inv_nominal
-                if r > stats[m, 6]:
-                    stats[m, 6] = r
-                if r < stats[m, 7]:
-                    stats[m, 7] = r
+                if hi * inv_nominal > stats[m, 6]:
+                    stats[m, 6] = hi * inv_nominal
+                if lo * inv_nominal < stats[m, 7]:
+                    stats[m, 7] = lo * inv_nominal
             if fm <= 0.0:
                 stats[m, 4] += 1.0
             rate = 0.0
@@ -394,6 +411,21 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext
                     rec[r, 1 + ndof + nm + m] = length[m]
                 state[5] += 1
     return 0
+
+
+@njit(cache=True, fastmath=_FAST)
+def peak_between(f0, f1, f2):
+    """Extremum of the parabola through three equally spaced samples, or f1.
+
+    Used when f1 is a strict local maximum or minimum and all three are positive
+    (the mesh is in contact: no kink from a loss of contact in between).
+    """
+    if f0 <= 0.0 or f1 <= 0.0 or f2 <= 0.0:
+        return f1
+    curv = f0 - 2.0 * f1 + f2
+    if (f1 > f0 and f1 > f2) or (f1 < f0 and f1 < f2):
+        return f1 - 0.125 * (f2 - f0) * (f2 - f0) / curv
+    return f1
 
 
 @njit(cache=True, fastmath=_FAST)

@@ -78,7 +78,13 @@ class Stepper:
         errorless, undeformed geometry (the classic model). A lumped model without
         tooth geometry always runs with constant geometry and constant stiffness.
     steps_per_mesh_period : int
-        Time steps per mesh period; dt = T_mesh / steps_per_mesh_period.
+        Time steps per mesh period.
+    steps_per_mode_period : float
+        Time steps per period of the highest natural frequency f_max of the
+        mean-stiffness model; the step is ``min(T_mesh / steps_per_mesh_period,
+        1 / (steps_per_mode_period f_max))``. At low speed the mesh period alone would
+        leave the stiff modes that the contact-line kinks excite unresolved (see
+        docs/dynamics.md); 0 switches the bound off.
     kernel : {"numba", "numpy"}
         The compiled kernel, or the readable dense numpy reference.
     tol : float
@@ -98,7 +104,7 @@ class Stepper:
     def __init__(self, model: Model, geometry: str = "varying",
                  steps_per_mesh_period: int = 24, kernel: str = "numba", tol: float = 1e-4,
                  relaxation: float = 1.0, max_iter: int = 50, record_every: int = 0,
-                 record_capacity: int = 0):
+                 record_capacity: int = 0, steps_per_mode_period: float = 6.0):
         if geometry not in GEOMETRIES:
             raise ValueError(f"geometry must be one of {GEOMETRIES}, got {geometry!r}")
         if kernel not in KERNELS:
@@ -106,11 +112,15 @@ class Stepper:
         if not (isinstance(steps_per_mesh_period, int) and steps_per_mesh_period >= 4):
             raise ValueError(f"steps_per_mesh_period must be an integer >= 4, got "
                              f"{steps_per_mesh_period!r}")
+        if not (math.isfinite(steps_per_mode_period) and steps_per_mode_period >= 0):
+            raise ValueError(f"steps_per_mode_period must be >= 0 (0: off), got "
+                             f"{steps_per_mode_period!r}")
         if not 0 < relaxation <= 1:
             raise ValueError(f"relaxation must be in (0, 1], got {relaxation!r}")
         self.model = model
         self.kernel = kernel
         self.steps_per_mesh_period = steps_per_mesh_period
+        self.steps_per_mode_period = float(steps_per_mode_period)
         self.tol = tol
         self.relaxation = relaxation
         self.max_iter = max_iter
@@ -160,9 +170,11 @@ class Stepper:
         self.x = np.zeros(self.model.ndof)
         self.v = np.zeros(self.model.ndof)
         self.acc = np.zeros(self.model.ndof)
-        self._state = np.zeros(7)
+        self._state = np.zeros(8)
+        self._hist = np.zeros((2 * self._n, 2))   # forces of the last two steps
         self._theta = np.ones(1)     # contraction rate of the fixed point (kernel)
         self._state[0] = t
+        self._t_target = t           # requested time; the model is at most a step behind
         self.status = "ok"
         self.message = ""
         self._initialised = False
@@ -193,20 +205,28 @@ class Stepper:
         return float(self._state[1]), float(self._state[2])
 
     def time_step(self, sun_speed: float) -> float:
-        """Target time step at a sun speed [s]."""
+        """Target time step at a sun speed [s] (see ``steps_per_mode_period``)."""
         f = self.model.mesh_frequency(sun_speed) if self.has_teeth else None
-        if not f:
-            f = self._f_max / 5.0 if not self.has_teeth else 0.0
-        return 1.0 / (f * self.steps_per_mesh_period) if f else math.inf
+        dt = 1.0 / (f * self.steps_per_mesh_period) if f else math.inf
+        if self.steps_per_mode_period > 0:
+            dt = min(dt, 1.0 / (self.steps_per_mode_period * self._f_max))
+        elif not self.has_teeth:
+            dt = min(dt, 5.0 / (self._f_max * self.steps_per_mesh_period))
+        return dt
 
     # --------------------------------------------------------------- stepping
     def advance(self, interval: float, sun_speed: float, torque: float) -> None:
         """Advance the model time by ``interval`` under constant input speed and torque.
 
+        The steps have the size of :meth:`time_step`; the model time ``t`` stays
+        within one step behind the requested time, and the remainder is simulated by
+        later calls, so the result does not depend on how an interval is cut into
+        calls.
+
         Parameters
         ----------
         interval : float
-            Model time to simulate [s], > 0.
+            Model time to simulate [s], >= 0.
         sun_speed : float
             Absolute sun (input shaft) speed [rad/s], >= 0.
         torque : float
@@ -231,9 +251,17 @@ class Stepper:
         omega_c, w_sun, w_ring = self.model.speeds(float(sun_speed))
         if not self._initialised:
             self._initialise(float(torque), omega_c)
-        dt_target = self.time_step(sun_speed)
-        nsteps = max(1, math.ceil(interval / dt_target - 1e-9))
-        dt = interval / nsteps
+        # Fixed steps of the target size; what is left of the interval (less than a
+        # step) carries into the next call, so cutting an interval into several calls
+        # does not change the result. Without any time scale (no mesh period, no mode
+        # bound) the interval is one step.
+        self._t_target += interval
+        dt = self.time_step(sun_speed)
+        if math.isinf(dt):
+            dt = self._t_target - self.t
+        nsteps = int(math.floor((self._t_target - self.t) / dt + 1e-9))
+        if nsteps <= 0:
+            return
         a_inv, a_mat, c_tot, f_ext = self._operators(dt, omega_c, float(torque))
         tol_force = max(self.tol * self.model.nominal_mesh_force(max(torque, 1e-9)), 1e-6)
         inv_nominal = 1.0 / self.model.nominal_mesh_force(torque) if torque > 0 else 0.0
@@ -245,17 +273,17 @@ class Stepper:
                 self.model.error_radial, self.model.error_tangential, self.model.separation,
                 self._gp, self._k_mean, self._w_val, self._w_idx, self._line_cache, w_sun,
                 w_ring, tol_force, self.relaxation, self.max_iter, self._stats, self._snap,
-                self._rec, self._rec_every, self._theta, inv_nominal)
+                self._rec, self._rec_every, self._theta, inv_nominal, self._hist)
         else:
             code = self._run_reference(nsteps, dt, a_mat, c_tot, f_ext, w_sun, w_ring,
                                        tol_force, inv_nominal)
-        self._torque_time += torque * nsteps * dt
         if code:
             self.status = "failed"
             self.message = ({1: f"the fixed-point iteration did not converge in "
                                 f"{self.max_iter} iterations at t = {self.t:.6f} s",
                              2: f"the state became non-finite at t = {self.t:.6f} s"}[code])
             raise StepperError(self.message)
+        self._torque_time += torque * nsteps * dt
 
     def _initialise(self, torque: float, omega_c: float) -> None:
         if torque > 0:
@@ -312,6 +340,9 @@ class Stepper:
 
     def _run_reference(self, nsteps, dt, a_mat, c_tot, f_ext, w_sun, w_ring, tol_force,
                        inv_nominal):
+        peak = np.vectorize(kernels.peak_between.py_func
+                            if hasattr(kernels.peak_between, "py_func")
+                            else kernels.peak_between)
         st = self._state
         ref = self._ref
         for _ in range(nsteps):
@@ -330,15 +361,23 @@ class Stepper:
             st[3] += it
             st[4] += 1
             s = self._stats
-            s[:, 0] = np.maximum(s[:, 0], force)
-            s[:, 1] = np.minimum(s[:, 1], force)
+            hi = lo = force
+            if st[7] >= 2:
+                ext = peak(self._hist[:, 0], self._hist[:, 1], force)
+                hi, lo = np.maximum(force, ext), np.minimum(force, ext)
+            else:
+                st[7] += 1
+            self._hist[:, 0] = self._hist[:, 1]
+            self._hist[:, 1] = force
+            s[:, 0] = np.maximum(s[:, 0], hi)
+            s[:, 1] = np.minimum(s[:, 1], lo)
             s[:, 2] += force
             s[:, 3] += length
             s[:, 4] += force <= 0
             s[0, 5] += 1
             if inv_nominal > 0:
-                s[:, 6] = np.maximum(s[:, 6], force * inv_nominal)
-                s[:, 7] = np.minimum(s[:, 7], force * inv_nominal)
+                s[:, 6] = np.maximum(s[:, 6], hi * inv_nominal)
+                s[:, 7] = np.minimum(s[:, 7], lo * inv_nominal)
             _, w, _ = ref.operator(self.x, th_s, th_r)
             self._snap[:] = np.column_stack([force, defl, w @ self.v, length])
             if self._rec_every and int(st[4]) % self._rec_every == 0 and st[5] < len(self._rec):

@@ -322,7 +322,9 @@ def simulate(model: Model, sun_speed: float, torque: float, duration: float | No
                      f"({settle_periods:g} mesh periods = {settle_periods * tm:.6g} s): "
                      f"the statistics window starts at half the duration, "
                      f"{settle / tm:.1f} mesh periods")
-    nsteps_est = math.ceil(duration / tm * steps_per_mesh_period) + 2
+    stepper = Stepper(model, geometry=geometry, steps_per_mesh_period=steps_per_mesh_period,
+                      kernel=kernel)
+    nsteps_est = math.ceil(duration / stepper.time_step(sun_speed)) + 2
     rows = nsteps_est // decimate + 2
     if rows > MAX_RECORD_ROWS:
         raise ValueError(f"{rows} recorded rows is too many (at most {MAX_RECORD_ROWS}); "

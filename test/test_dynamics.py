@@ -47,7 +47,7 @@ def test_numba_and_numpy_kernels_agree(default, geometry):
     forces = []
     for kernel in ("numba", "numpy"):
         s = Stepper(default, geometry=geometry, kernel=kernel, tol=1e-10, record_every=1,
-                    record_capacity=400)
+                    record_capacity=400, steps_per_mode_period=0)   # 24 steps per period
         s.advance(12 * _period(default, 3000), 3000 * RPM, 1000.0)
         rec = s.records()
         assert rec["t"].size == 288
@@ -232,7 +232,9 @@ def test_centrifugal_deflection_shifts_contact_ratios_in_varying_geometry(errorl
     dv = hi["varying"].mean_contact_ratio - lo["varying"].mean_contact_ratio
     assert np.all(dv[:4] < -0.01) and np.all(dv[4:] > 0.01), dv
     dc = hi["constant"].mean_contact_ratio - lo["constant"].mean_contact_ratio
-    np.testing.assert_allclose(dc, 0.0, atol=1e-9)
+    # (not exactly 0: at 1000 rpm the step, bounded by the highest mode, does not
+    # divide the mesh period, so the window samples the contact length unevenly)
+    np.testing.assert_allclose(dc, 0.0, atol=1e-3)
 
 
 # -------------------------------------------------------------------- contact
@@ -255,7 +257,7 @@ def test_unloaded_meshes_lose_contact_and_carry_nothing(default):
 
 # ------------------------------------------------------------------- failures
 def test_no_convergence_raises_a_clear_error_and_reset_recovers(default):
-    s = Stepper(default, geometry="varying", max_iter=1)
+    s = Stepper(default, geometry="varying", max_iter=1, tol=1e-14)
     tm = _period(default, 3000)
     t0 = time.monotonic()
     with pytest.raises(StepperError, match="did not converge in 1 iteration"):
@@ -296,16 +298,18 @@ def test_speed_change_keeps_the_mesh_phase_continuous(default):
     t1 = 7.3 * _period(default, 3000)
     t2 = 5.1 * _period(default, 4500)
     s.advance(t1, w1, 1000.0)
+    ta = s.t                    # the model stops on a step, within one step of t1
+    assert t1 - s.time_step(w1) < ta <= t1
     before = s.snapshot().contact_length
     s.advance(1e-3 * _period(default, 4500), w2, 1000.0)
     after = s.snapshot().contact_length
     s.advance(t2, w2, 1000.0)
     rel1, rel2 = default.speeds(w1)[1], default.speeds(w2)[1]
     ring1, ring2 = default.speeds(w1)[2], default.speeds(w2)[2]
-    total = t1 + 1e-3 * _period(default, 4500) + t2
+    total = s.t
     th_s, th_r = s.rigid_angles
-    assert th_s == pytest.approx(rel1 * t1 + rel2 * (total - t1), rel=1e-12)
-    assert th_r == pytest.approx(ring1 * t1 + ring2 * (total - t1), rel=1e-12)
+    assert th_s == pytest.approx(rel1 * ta + rel2 * (total - ta), rel=1e-12)
+    assert th_r == pytest.approx(ring1 * ta + ring2 * (total - ta), rel=1e-12)
     assert abs(th_s - rel2 * total) > 0.1       # a restart of the phase would differ
     # the contact length at the end is the one of those angles
     st = mesh_state(default, mesh_params(default), th_s, th_r)

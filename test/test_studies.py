@@ -71,7 +71,8 @@ def test_simulate_json_csv(capsys, tmp_path, model):
     data = np.array(rows[1:], dtype=float)
     assert data.shape == (d["recorded_rows"], len(head))
     t = data[:, 0]
-    assert np.all(np.diff(t) > 0) and t[-1] == pytest.approx(0.02, rel=1e-6)
+    # the model time ends within one step of the duration (decimated: two steps)
+    assert np.all(np.diff(t) > 0) and t[-1] == pytest.approx(0.02, abs=np.diff(t).max())
     # the window maximum is the maximum of the recorded forces after settling
     # (decimated: not above it)
     win = t > d["settle_time_s"]
@@ -140,8 +141,11 @@ def test_sweep_workers_give_the_same_result(model):
 
 def test_sweep_previous_continuation_chunks_agree_where_the_response_is_unique(model):
     speeds = [w * RPM for w in (2000, 3000, 4000, 5000)]
-    kw = dict(geometry="constant", continuation="previous", settle_periods=60,
-              window_periods=20)
+    # fine steps: the step grid's phase relative to the mesh depends on the history,
+    # which changes the discretised response by up to the step-size error (~0.5 % at
+    # the default 24 steps per period, docs/dynamics.md); at 96 it is well below 0.2 %
+    kw = dict(geometry="constant", continuation="previous", settle_periods=400,
+              window_periods=20, steps_per_mesh_period=96)
     one = studies.sweep(model, speeds, 1000.0, workers=1, **kw)
     two = studies.sweep(model, speeds, 1000.0, workers=2, **kw)
     np.testing.assert_allclose(two.max_dlr, one.max_dlr, rtol=2e-3)
