@@ -201,9 +201,12 @@ def test_interrupted_demo_leaves_no_node_behind(tmp_path, sig):
             proc.communicate()
     # SIGINT: the demo stops the node itself; SIGKILL: the kernel tells the node
     # (PR_SET_PDEATHSIG -> SIGTERM), which finishes its recording and exits
-    assert _gone(pid, 20.0), f'node {pid} still running'
+    info = f'demo exit {proc.returncode}, output:\n{seen}{rest}'
+    log = tmp_path / 'run' / 'node.log'
+    info += f'\nnode log:\n{log.read_text() if log.exists() else "(none)"}'
+    assert _gone(pid, 20.0), f'node {pid} still running; {info}'
     if sig == signal.SIGINT:
-        assert proc.returncode == 130, rest
-        assert 'interrupted' in rest
+        assert proc.returncode == 130, info
+        assert 'interrupted' in rest, info
     series = demo_report.read_recording(tmp_path / 'run' / 'twin.mcap')   # finished file
-    assert 1 <= len(series.t_s) < 5
+    assert 1 <= len(series.t_s) < 5, info
