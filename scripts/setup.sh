@@ -117,9 +117,11 @@ fi
 say "installing the pinned requirements (requirements.txt; ~1 min the first time)"
 pip_install -r "$ROOT/requirements.txt"
 # No build isolation: build with the venv's pinned setuptools instead of fetching the
-# newest one into a temporary environment.
+# newest one into a temporary environment. PEP 517 editable install: the legacy
+# `setup.py develop` path would follow setup.cfg's [develop] script_dir (meant for
+# colcon: lib/planetary_twin/) and leave `planetary-twin` off the venv's bin/.
 say "installing planetary_twin from $ROOT (pip install -e .)"
-pip_install --no-build-isolation -e "$ROOT"
+pip_install --no-build-isolation --use-pep517 -e "$ROOT"
 
 stamp_of >"$VENV/.planetary_twin-setup.stamp"
 say "ready: $VENV ($((SECONDS - START)) s)"

@@ -42,7 +42,7 @@ mkdir -p "$ROS_LOG_DIR"
 
 echo "[test] flake8 (max line length 99)"
 flake8_rc=0
-(cd "$ROOT" && "$VENV/bin/flake8" --max-line-length 99 setup.py planetary_twin test scripts) \
+(cd "$ROOT" && "$VENV/bin/flake8" --max-line-length 99 setup.py planetary_twin test scripts benchmarks) \
     || flake8_rc=$?
 if [ "$flake8_rc" = 0 ]; then
     echo "[test] flake8: ok"
