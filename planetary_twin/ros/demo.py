@@ -318,6 +318,7 @@ def _play_live(node: NodeProcess, frames, domain_id: int, rate: float, timeout_s
                signal_handler_options=SignalHandlerOptions.NO)
     player_node = None
     executor = None
+    deferred = _DeferredSignals()
     try:
         player_node = rclpy.create_node(f'planetary_twin_demo_player_{os.getpid()}',
                                         context=context)
@@ -345,6 +346,7 @@ def _play_live(node: NodeProcess, frames, domain_id: int, rate: float, timeout_s
 
         def spin(seconds: float) -> None:
             executor.spin_once(timeout_sec=max(0.0, seconds))
+            deferred.check()
 
         deadline = time.monotonic() + timeout_s
         while not (player.matched() and player_node.count_publishers('load_sharing') > 0
@@ -385,11 +387,45 @@ def _play_live(node: NodeProcess, frames, domain_id: int, rate: float, timeout_s
         return {'up_s': up_s, 'play_s': stats.wall_s, 'max_late_s': stats.max_late_s,
                 'reached_end': reached}
     finally:
+        deferred.restore()
         if executor is not None:
             executor.shutdown(timeout_sec=1.0)
         if player_node is not None:
             player_node.destroy_node()
         rclpy.try_shutdown(context=context)
+        deferred.check()
+
+
+class _DeferredSignals:
+    """SIGINT and SIGTERM noted while rclpy runs, raised as KeyboardInterrupt later.
+
+    A KeyboardInterrupt raised by Python's handler in the middle of an rclpy call (a
+    message being taken) comes out of pybind11 as a RuntimeError; so inside the rclpy
+    part a signal only sets a flag, and :meth:`check` raises it at a safe point.
+    """
+
+    def __init__(self):
+        self.signum: Optional[int] = None
+        self._previous = {}
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._previous[sig] = signal.signal(sig, self._note)
+            except ValueError:      # not the main thread: leave the handlers alone
+                break
+
+    def _note(self, signum, frame) -> None:
+        self.signum = signum
+
+    def check(self) -> None:
+        """Raise KeyboardInterrupt if a signal arrived."""
+        if self.signum is not None:
+            raise KeyboardInterrupt(f'signal {self.signum}')
+
+    def restore(self) -> None:
+        """Put the previous handlers back."""
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous = {}
 
 
 @contextlib.contextmanager
