@@ -22,13 +22,12 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
 import math
 import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import yaml
@@ -36,6 +35,8 @@ import yaml
 from . import __version__
 from .config import ConfigError, GearboxConfig, bundled_config_path, bundled_configs
 from .config import load_config, parse_config
+from .cli_common import ArgParser as _Parser, UsageError, argtype as _argtype
+from .cli_common import number as _number, print_json as _print_json, table
 
 __all__ = ["main", "build_parser", "UsageError"]
 
@@ -43,38 +44,7 @@ RPM = math.pi / 30.0     # rad/s per rpm
 UM = 1e-6                # m per µm
 
 
-class UsageError(ValueError):
-    """A command-line value is invalid; ``key`` names the option."""
-
-    def __init__(self, key: str, reason: str):
-        self.key = key
-        self.reason = reason
-        super().__init__(f"{key}: {reason}")
-
-
-class _Parser(argparse.ArgumentParser):
-    """ArgumentParser whose errors are one line ``error: <key>: <reason>``."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        if message.startswith("argument "):
-            key, _, reason = message[len("argument "):].partition(": ")
-            key = key.split("/")[-1]
-        else:
-            key, reason = self.prog, message
-        self.exit(2, f"error: {key}: {reason} (see '{self.prog} --help')\n")
-
-
 # --------------------------------------------------------------------- values
-def _number(text: str, key: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise UsageError(key, f"{text!r} is not a number") from None
-    if not math.isfinite(v):
-        raise UsageError(key, f"{text!r} is not a finite number")
-    return v
-
-
 def _range(start: float, stop: float, step: float, key: str, limit: int = 100_000
            ) -> list[float]:
     """Inclusive range START..STOP by STEP (STEP's sign must lead from START to STOP)."""
@@ -250,52 +220,6 @@ def _model(cfg: GearboxConfig):
 
 
 # --------------------------------------------------------------------- output
-def _to_jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _to_jsonable(obj.tolist())
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    return obj
-
-
-def _print_json(obj: Any) -> None:
-    print(json.dumps(_to_jsonable(obj), indent=2))
-
-
-def table(headers: Sequence[str], rows: Iterable[Sequence[Any]], indent: str = "  ") -> str:
-    """Aligned text table: strings left-aligned, numbers (pre-formatted) right-aligned."""
-    rows = [[str(c) for c in r] for r in rows]
-    width = [len(h) for h in headers]
-    for r in rows:
-        width = [max(w, len(c)) for w, c in zip(width, r)]
-    numeric = [all(_looks_numeric(r[i]) for r in rows) if rows else False
-               for i in range(len(headers))]
-
-    def line(cells: Sequence[str]) -> str:
-        out = [c.rjust(w) if num else c.ljust(w) for c, w, num in zip(cells, width, numeric)]
-        return (indent + "  ".join(out)).rstrip()
-
-    return "\n".join([line(headers)] + [line(r) for r in rows])
-
-
-def _looks_numeric(text: str) -> bool:
-    t = text.replace(",", "").replace("(", "").replace(")", "").strip()
-    try:
-        float(t.split()[0] if t else "x")
-        return True
-    except ValueError:
-        return t in ("-", "")
-
-
 def _fixed(v: float, decimals: int) -> str:
     return "-" if v is None or not math.isfinite(v) else f"{v:.{decimals}f}"
 
@@ -765,17 +689,6 @@ def _config_arg(p: argparse.ArgumentParser) -> None:
 
 def _json_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
-
-
-def _argtype(fn: Callable[[str], Any]) -> Callable[[str], Any]:
-    """An argparse ``type`` from a parser raising :class:`UsageError`."""
-    def convert(text: str) -> Any:
-        try:
-            return fn(text)
-        except UsageError as exc:
-            raise argparse.ArgumentTypeError(exc.reason) from None
-    convert.__name__ = fn.__name__
-    return convert
 
 
 def _plots():

@@ -20,13 +20,15 @@ Units: rpm and N·m on the command line, SI everywhere else.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
+
+from .cli_common import ArgParser as _Parser, UsageError as _Usage, argtype as _type
+from .cli_common import number as _float, print_json as _print_json, table as _table
 
 __all__ = ["register", "main", "parse_speeds", "STUDY_COMMANDS"]
 
@@ -34,38 +36,7 @@ RPM = math.pi / 30.0          # rad/s per rpm
 STUDY_COMMANDS = ("stiffness", "simulate", "sweep")
 
 
-class _Usage(ValueError):
-    """A command-line value is invalid; ``key`` names the option."""
-
-    def __init__(self, key: str, reason: str):
-        self.key = key
-        self.reason = reason
-        super().__init__(f"{key}: {reason}")
-
-
-class _Parser(argparse.ArgumentParser):
-    """ArgumentParser whose errors are one line ``error: <key>: <reason>`` (exit 2)."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        if message.startswith("argument "):
-            key, _, reason = message[len("argument "):].partition(": ")
-            key = key.split("/")[-1]
-        else:
-            key, reason = self.prog, message
-        self.exit(2, f"error: {key}: {reason} (see '{self.prog} --help')\n")
-
-
 # --------------------------------------------------------------------- values
-def _float(text: str, key: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise _Usage(key, f"{text!r} is not a number") from None
-    if not math.isfinite(v):
-        raise _Usage(key, f"{text!r} is not a finite number")
-    return v
-
-
 def parse_speeds(text: str, key: str = "--rpm", limit: int = 10_000) -> list[float]:
     """``START:STOP:STEP`` (inclusive) and / or comma-separated values, in rpm; all > 0."""
     out: list[float] = []
@@ -89,16 +60,6 @@ def parse_speeds(text: str, key: str = "--rpm", limit: int = 10_000) -> list[flo
             raise _Usage(key, f"speeds must be positive (the sun turns counter-clockwise), "
                          f"got {r:g} rpm")
     return out
-
-
-def _type(fn: Callable[[str], Any]) -> Callable[[str], Any]:
-    def convert(text: str) -> Any:
-        try:
-            return fn(text)
-        except _Usage as exc:
-            raise argparse.ArgumentTypeError(exc.reason) from None
-    convert.__name__ = getattr(fn, "__name__", "value")
-    return convert
 
 
 def _positive(key: str, allow_zero: bool = False) -> Callable[[str], float]:
@@ -129,28 +90,6 @@ def _model(config: str):
     from .config import load_config
     from .model import build_model
     return build_model(load_config(config))
-
-
-def _jsonable(obj: Any) -> Any:
-    from .studies import _jsonable as conv
-    return conv(obj)
-
-
-def _print_json(obj: Any) -> None:
-    print(json.dumps(_jsonable(obj), indent=2))
-
-
-def _table(headers: Sequence[str], rows: Sequence[Sequence[Any]], indent: str = "  ") -> str:
-    rows = [[str(c) for c in r] for r in rows]
-    width = [len(h) for h in headers]
-    for r in rows:
-        width = [max(w, len(c)) for w, c in zip(width, r)]
-
-    def line(cells: Sequence[str]) -> str:
-        return (indent + "  ".join(c.rjust(w) if i else c.ljust(w)
-                                   for i, (c, w) in enumerate(zip(cells, width)))).rstrip()
-
-    return "\n".join([line(headers)] + [line(r) for r in rows])
 
 
 def _f(v: float, fmt: str) -> str:

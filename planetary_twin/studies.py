@@ -33,6 +33,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .jsonable import to_jsonable as _jsonable
 from .mesh import mesh_params, stiffness_functions
 from .model import Model
 from .static import solve_static
@@ -496,23 +497,6 @@ class SweepResult:
         p = Path(path)
         p.write_text(json.dumps(self.to_dict(), indent=1), encoding="utf-8")
         return p
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    return obj
 
 
 def _run_point(stepper: Stepper, model: Model, speed: float, torque: float,
