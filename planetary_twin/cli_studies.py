@@ -1,7 +1,6 @@
 """The dynamic-study subcommands of ``planetary-twin``: ``stiffness``, ``simulate``, ``sweep``.
 
-``planetary_twin.cli`` adds them with :func:`register`; :func:`main` runs them on
-their own (``python -m planetary_twin.cli_studies SUBCOMMAND ...``)::
+``planetary_twin.cli`` adds them to its parser with :func:`register`::
 
     planetary-twin stiffness CONFIG [--rpm R] [--periods P] [--geometry G] [--torque T]
                                     [--json] [--plot FILE]
@@ -23,14 +22,14 @@ import argparse
 import math
 import sys
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 
-from .cli_common import ArgParser as _Parser, UsageError as _Usage, argtype as _type
+from .cli_common import UsageError as _Usage, argtype as _type
 from .cli_common import number as _float, print_json as _print_json, table as _table
 
-__all__ = ["register", "main", "parse_speeds", "STUDY_COMMANDS"]
+__all__ = ["register", "parse_speeds", "STUDY_COMMANDS"]
 
 RPM = math.pi / 30.0          # rad/s per rpm
 STUDY_COMMANDS = ("stiffness", "simulate", "sweep")
@@ -378,32 +377,3 @@ def register(subparsers) -> None:
     """
     for add in (_parser_stiffness, _parser_simulate, _parser_sweep):
         add(subparsers)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """A parser with only the study subcommands (for :func:`main`)."""
-    parser = _Parser(prog="planetary-twin", description="Dynamic studies of the planetary "
-                     "gearbox twin: mesh stiffness, time histories, speed sweeps.")
-    sub = parser.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=_Parser)
-    register(sub)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run one study subcommand; 0 on success, 2 on a bad config or argument.
-
-    Parameters
-    ----------
-    argv : sequence of str, optional
-        Arguments after the program name; default ``sys.argv[1:]``.
-    """
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help(sys.stderr)
-        return 2
-    return args.run(args)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,6 +1,6 @@
 """The dynamic studies and their command line (``stiffness``, ``simulate``, ``sweep``).
 
-Short runs only. The CLI is driven through :func:`planetary_twin.cli_studies.main`
+Short runs only. The CLI is driven through :func:`planetary_twin.cli.main`
 (the same handlers ``planetary-twin`` registers), outputs are parsed back.
 """
 
@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from planetary_twin import cli_studies, studies
+from planetary_twin import cli, studies
 from planetary_twin.config import bundled_config_path, load_config
 from planetary_twin.model import build_model
 
@@ -22,7 +22,7 @@ SHORT = ["--settle-periods", "20"]
 
 
 def _run(capsys, *argv):
-    code = cli_studies.main(list(argv))
+    code = cli.main(list(argv))
     out, err = capsys.readouterr()
     return code, out, err
 
@@ -160,7 +160,7 @@ def test_sweep_previous_continuation_chunks_agree_where_the_response_is_unique(m
 ])
 def test_errors_are_one_line_with_status_2(capsys, argv, key):
     try:
-        code = cli_studies.main(argv)
+        code = cli.main(argv)
     except SystemExit as exc:          # argparse errors exit from the parser
         code = exc.code
     out, err = capsys.readouterr()
