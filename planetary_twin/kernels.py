@@ -34,9 +34,10 @@ except ImportError:  # pragma: no cover
 __all__ = ["run_steps", "peak_between", "HAVE_NUMBA", "NEWMARK_BETA", "NEWMARK_GAMMA",
            "FLAG_VARYING", "FLAG_TIME_VARYING_K"]
 
-# Floating-point reassociation lets LLVM vectorise the dot products; NaN and infinity
-# semantics are kept (no "nnan"/"ninf") so that a diverging state is still detected.
-_FAST = {"reassoc", "nsz", "arcp", "contract"}
+# No fastmath: with reassociation the compiled code, hence the last bits of the
+# results, differed between a fresh compile and the cached one (measured: 1e-10
+# relative after 0.9 s of simulation), and replays must give the same output for the
+# same input. It was worth about 10 % of the step time.
 
 NEWMARK_BETA = 0.25
 NEWMARK_GAMMA = 0.5
@@ -47,7 +48,7 @@ _contact_length = njit(cache=True)(mesh.contact_length)
 _line_position = njit(cache=True)(mesh.line_position)
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True)
 def _geometry(x, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx, kstiff,
               length, line_cache):
     """Mesh stiffness, contact length and (varying geometry) structural vectors at x.
@@ -127,7 +128,7 @@ def _geometry(x, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx
                 kstiff[m] = k_mean[m]
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True)
 def _prepare(a_inv, a_inv_t, w_val, w_idx, z_cols, s_mat):
     """Z_m = A⁻¹ W_m (columns) and S_ab = W_a · Z_b for the sparse rows W (6 entries)."""
     ndof = a_inv.shape[0]
@@ -148,7 +149,7 @@ def _prepare(a_inv, a_inv_t, w_val, w_idx, z_cols, s_mat):
             s_mat[a, b] = s
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True)
 def _solve(a_inv, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, out):
     """out = (A + Σ kk_m W_m W_mᵀ)⁻¹ rhs by Woodbury, with Z and S from _prepare."""
     ndof = rhs.shape[0]
@@ -198,7 +199,7 @@ def _solve(a_inv, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, out):
         out[i] = s
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True)
 def _deflections(x, w_val, w_idx, sep, defl):
     for m in range(defl.shape[0]):
         s = 0.0
@@ -207,7 +208,7 @@ def _deflections(x, w_val, w_idx, sep, defl):
         defl[m] = s - sep[m]
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True)
 def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext, flags, n,
               psi, rc, ex, ey, sep, gp, k_mean, w_val, w_idx, line_cache, w_sun, w_ring,
               tol_force, relax, max_iter, stats, snap, rec, rec_stride, theta, inv_nominal,
@@ -413,7 +414,7 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext
     return 0
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True)
 def peak_between(f0, f1, f2):
     """Extremum of the parabola through three equally spaced samples, or f1.
 
@@ -428,7 +429,7 @@ def peak_between(f0, f1, f2):
     return f1
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True)
 def _absmax(x):
     s = 0.0
     for i in range(x.shape[0]):
