@@ -22,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
+import textwrap
 from typing import Optional
 
 MODEL_STATUS = 'planetary_twin: model'
@@ -279,7 +280,8 @@ def plot(series: Series, path, title: Optional[str] = None) -> Path:
     ax.legend(loc='best', fontsize=7, ncol=2)
     for a in axes:
         a.grid(True, alpha=0.3)
-    fig.suptitle(title or 'planetary_twin: load sharing per statistics window')
+    fig.suptitle(textwrap.fill(title or 'planetary_twin: load sharing per statistics window',
+                               70), fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
