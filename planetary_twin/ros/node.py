@@ -294,14 +294,21 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     rclpy.init(args=args)
     node = None
     status = 0
+    logger = rclpy.logging.get_logger(NODE_NAME)
     try:
         node = TwinNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except Exception as exc:        # config or parameter errors at start-up
-        rclpy.logging.get_logger(NODE_NAME).fatal(f'cannot start: {exc}')
-        status = 1
+    except Exception as exc:
+        if node is None:            # config or parameter errors at start-up
+            logger.fatal(f'cannot start: {exc}')
+            status = 1
+        elif rclpy.ok():            # an error while running
+            logger.fatal(f'stopped by an error: {exc}')
+            status = 1
+        # else a callback raced the shutdown (SIGINT invalidates the context while a
+        # timer publishes): a normal end
     finally:
         if node is not None:
             node.close()
