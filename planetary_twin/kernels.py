@@ -39,6 +39,7 @@ __all__ = ["run_steps", "peak_between", "HAVE_NUMBA", "NEWMARK_BETA", "NEWMARK_G
 # relative after 0.9 s of simulation), and replays must give the same output for the
 # same input. It was worth about 10 % of the step time.
 
+REFRESH = 64               # steps between refreshes of the frozen Woodbury factors
 NEWMARK_BETA = 0.25
 NEWMARK_GAMMA = 0.5
 FLAG_VARYING = 1            # geometry follows the centres
@@ -55,9 +56,10 @@ def _geometry(x, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx
 
     gp = [rb_s, rb_p, rb_r, ra_s, ra_p, ra_r, pitch, width, tan_bb, cos_bb, flank_s,
     flank_r, k0_s, k0_r, tip_s, tip_p, tip_r] with tip = sqrt(ra² − rb²). line_cache
-    (2N, 4) holds phi, line, s_start, s_end of the constant geometry. The varying
-    branch is :func:`mesh.line_geometry` with the trigonometry done by vector algebra
-    (one sqrt for the distance, one for sin α', one atan2).
+    (2N, 6) holds phi, line, s_start, s_end, cos phi, sin phi of the constant
+    geometry. The varying branch is :func:`mesh.line_geometry` with the trigonometry
+    done by vector algebra
+    (one sqrt for the distance, one for sin α', a series for the small angle).
     """
     rb_s, rb_p, rb_r = gp[0], gp[1], gp[2]
     cb = gp[9]
@@ -84,9 +86,10 @@ def _geometry(x, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx
                     dy = py - x[7]
                     rsum = rb_s + rb_p
                 a = math.sqrt(dx * dx + dy * dy)
-                ux = dx / a
-                uy = dy / a
-                c = rsum / a
+                inv_a = 1.0 / a
+                ux = dx * inv_a
+                uy = dy * inv_a
+                c = rsum * inv_a
                 if c > 1.0:
                     c = 1.0
                 sa = math.sqrt(1.0 - c * c)
@@ -101,7 +104,19 @@ def _geometry(x, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx
                     sphi = uy * c - ux * sa
                     s0 = line - gp[15]
                     s1 = gp[14]
-                phi = math.atan2(sphi, cphi)
+                # φ = φ_nominal + δ; |δ| is small (errors, deflections: ~1e-3 rad), so
+                # atan(tan δ) by its series (error < 5e-16 below 0.05) saves an atan2
+                cn = line_cache[m, 4]
+                sn = line_cache[m, 5]
+                sin_d = cn * sphi - sn * cphi
+                cos_d = cn * cphi + sn * sphi
+                if cos_d > 0.0 and abs(sin_d) < 0.05 * cos_d:
+                    t = sin_d / cos_d
+                    t2 = t * t
+                    phi = line_cache[m, 0] + t * (1.0 - t2 * (1.0 / 3.0 - t2 * (
+                        0.2 - t2 * (1.0 / 7.0 - t2 / 9.0))))
+                else:
+                    phi = line_cache[m, 0] + math.atan2(sin_d, cos_d)
                 sd = sps * cphi - cps * sphi       # sin(ψ − φ)
                 cd = cps * cphi + sps * sphi       # cos(ψ − φ)
                 w_val[m, 0] = -sphi * cb
@@ -150,15 +165,21 @@ def _prepare(a_inv, a_inv_t, w_val, w_idx, z_cols, s_mat):
 
 
 @njit(cache=True)
-def _solve(a_inv, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, out):
-    """out = (A + Σ kk_m W_m W_mᵀ)⁻¹ rhs by Woodbury, with Z and S from _prepare."""
+def _solve(a_inv_t, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, out):
+    """out = (A + Σ kk_m W_m W_mᵀ)⁻¹ rhs by Woodbury, with Z and S from _prepare.
+
+    The products are written as column updates (contiguous rows of A⁻ᵀ), which vectorise
+    without reassociating any sum: each entry is summed in the same order as a dot
+    product would.
+    """
     ndof = rhs.shape[0]
     nm = kk.shape[0]
     for i in range(ndof):
-        s = 0.0
-        for c in range(ndof):
-            s += a_inv[i, c] * rhs[c]
-        y[i] = s
+        y[i] = 0.0
+    for c in range(ndof):
+        r = rhs[c]
+        for i in range(ndof):
+            y[i] += a_inv_t[c, i] * r
     # capacitance system (I + K S) z = K W y
     for a in range(nm):
         wy = 0.0
@@ -193,10 +214,11 @@ def _solve(a_inv, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, out):
             s -= cap[c, q] * cap[q, nm]
         cap[c, nm] = s / cap[c, c]
     for i in range(ndof):
-        s = y[i]
-        for m in range(nm):
-            s -= z_cols[m, i] * cap[m, nm]
-        out[i] = s
+        out[i] = y[i]
+    for m in range(nm):
+        zm = cap[m, nm]
+        for i in range(ndof):
+            out[i] -= z_cols[m, i] * zm
 
 
 @njit(cache=True)
@@ -209,10 +231,10 @@ def _deflections(x, w_val, w_idx, sep, defl):
 
 
 @njit(cache=True)
-def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext, flags, n,
+def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot_t, m_diag, f_ext, flags, n,
               psi, rc, ex, ey, sep, gp, k_mean, w_val, w_idx, line_cache, w_sun, w_ring,
               tol_force, relax, max_iter, stats, snap, rec, rec_stride, theta, inv_nominal,
-              hist):
+              hist, w_ref, z_cols, s_mat, prep):
     """Advance ``nsteps`` Newmark steps of size ``dt``; returns 0, or a failure code.
 
     state = [t, theta_sun, theta_ring, n_iterations_total, n_steps_total, rec_count,
@@ -221,7 +243,9 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext
     of force * inv_nominal (the dynamic load ratio at the current torque); snap (2N, 4)
     receives force, deflection, deflection rate and contact length of the last step.
     theta (1,) carries the estimated contraction rate of the fixed point across calls;
-    hist (2N, 2) the mesh forces of the last two steps (state[7] counts them, up to 2).
+    hist (2N, 2) the mesh forces of the last two steps (state[7] counts them, up to 2);
+    w_ref (2N, 6), z_cols (2N, ndof), s_mat (2N, 2N) the Woodbury factors, prepared
+    again when prep[0] is non-zero.
     Failure codes: 1 no convergence, 2 non-finite state.
     """
     ndof = x.shape[0]
@@ -240,15 +264,27 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext
     xi = np.empty(ndof)
     xg = np.empty(ndof)
     y = np.empty(ndof)
-    z_cols = np.empty((nm, ndof))
-    s_mat = np.empty((nm, nm))
     cap = np.empty((nm, nm + 1))
     varying = (flags & FLAG_VARYING) != 0
-    if not varying:
-        _prepare(a_inv, a_inv_t, w_val, w_idx, z_cols, s_mat)
+    # The Woodbury factors (z_cols, s_mat) belong to the structural vectors w_ref: the
+    # actual ones with constant geometry; with varying geometry those of a recent state
+    # (refreshed every REFRESH steps of the global step count, when they have drifted,
+    # or when A changed: prep[0] set by the caller), the difference being carried on
+    # the right-hand side, (K̃ − K(x)) x, so that the fixed point is exactly that of
+    # the actual operator. They persist across calls, so that how an interval is cut
+    # into calls does not change the result.
     kst = np.empty(nm)
-    kk = np.empty(nm)
     length = np.empty(nm)
+    if prep[0] != 0.0:
+        if varying:
+            _geometry(x, state[1], state[2], flags, n, psi, rc, ex, ey, gp, k_mean, w_val,
+                      w_idx, kst, length, line_cache)
+        for m in range(nm):
+            for q in range(6):
+                w_ref[m, q] = w_val[m, q]
+        _prepare(a_inv, a_inv_t, w_ref, w_idx, z_cols, s_mat)
+        prep[0] = 0.0
+    kk = np.empty(nm)
     defl = np.empty(nm)
     force = np.empty(nm)
     force_new = np.empty(nm)
@@ -258,15 +294,28 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext
         # effective load from the known state (Newmark, average acceleration)
         for i in range(ndof):
             tmp[i] = c3 * x[i] + c4 * v[i] + c5 * acc[i]
-        for i in range(ndof):
-            s = f_ext[i] + m_diag[i] * (c0 * x[i] + c1 * v[i] + c2 * acc[i])
-            for c in range(ndof):
-                s += c_tot[i, c] * tmp[c]
-            rhs0[i] = s
+            rhs0[i] = f_ext[i] + m_diag[i] * (c0 * x[i] + c1 * v[i] + c2 * acc[i])
             xi[i] = x[i] + dt * v[i] + 0.5 * dt * dt * acc[i]   # predictor
+        for c in range(ndof):          # + C · tmp, by columns (rows of Cᵀ)
+            u = tmp[c]
+            for i in range(ndof):
+                rhs0[i] += c_tot_t[c, i] * u
         _geometry(xi, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx,
                   kst, length, line_cache)
         _deflections(xi, w_val, w_idx, sep, defl)
+        drift = 0.0           # largest change of a structural-vector entry since w_ref
+        if varying:
+            for m in range(nm):
+                for q in range(6):
+                    d = abs(w_val[m, q] - w_ref[m, q])
+                    if d > drift:
+                        drift = d
+            if int(state[4]) % REFRESH == 0 or drift > 1e-3:
+                for m in range(nm):
+                    for q in range(6):
+                        w_ref[m, q] = w_val[m, q]
+                _prepare(a_inv, a_inv_t, w_ref, w_idx, z_cols, s_mat)
+                drift = 0.0
         converged = False
         it = 0
         omega = relax
@@ -280,11 +329,16 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext
                 rhs[i] = rhs0[i]
             for m in range(nm):
                 if kk[m] != 0.0:
+                    wx = 0.0          # (W̃ W̃ᵀ − W Wᵀ) x_i, zero with constant geometry
+                    rx = 0.0
+                    if varying:
+                        for q in range(6):
+                            wx += w_val[m, q] * xi[w_idx[m, q]]
+                            rx += w_ref[m, q] * xi[w_idx[m, q]]
                     for q in range(6):
-                        rhs[w_idx[m, q]] += kk[m] * sep[m] * w_val[m, q]
-            if varying:
-                _prepare(a_inv, a_inv_t, w_val, w_idx, z_cols, s_mat)
-            _solve(a_inv, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, xg)
+                        rhs[w_idx[m, q]] += kk[m] * ((sep[m] - wx) * w_val[m, q]
+                                                     + rx * w_ref[m, q])
+            _solve(a_inv_t, rhs, kk, w_ref, w_idx, z_cols, s_mat, cap, y, xg)
             if it > 8:
                 omega = 0.5 * relax      # contact chatter: under-relax
             # force size of the correction, and the contact state it leads to
@@ -305,6 +359,10 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext
                     corr = c
             for i in range(ndof):
                 xi[i] = xi[i] + omega * (xg[i] - xi[i])
+            # the iterate solves the system of the frozen vectors w_ref: what that
+            # leaves of the actual one, (K(x) − K̃)(x_new − x_i), is at most about
+            # 2 · correction · drift (drift relative to entries of size cos βb)
+            mism = 2.0 * corr * drift / gp[9]
             # Constant geometry: k depends on time only and W not at all, so the
             # iteration has converged once the contact state is consistent. Varying:
             # the residual is the change of the mesh forces when the operator is
@@ -312,7 +370,7 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext
             # contraction rate of earlier steps (theta, refreshed every 16 steps)
             # predicts it below the tolerance (Hairer & Wanner's stopping test).
             if not varying or (it == 1 and not flip and omega == 1.0
-                               and theta[0] * corr <= 0.5 * tol_force
+                               and theta[0] * corr + mism <= 0.5 * tol_force
                                and int(state[4]) % 16 != 0):
                 if not flip:
                     for m in range(nm):
@@ -339,7 +397,7 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext
             dx = 0.0      # non-zero only when under-relaxed
             for i in range(ndof):
                 dx = max(dx, abs(xg[i] - xi[i]))
-            if res <= tol_force and dx <= 1e-15 + 1e-9 * _absmax(xi):
+            if res + mism <= tol_force and dx <= 1e-15 + 1e-9 * _absmax(xi):
                 converged = True
                 worst = max(worst, res)
                 break
@@ -393,13 +451,6 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext
                     stats[m, 7] = lo * inv_nominal
             if fm <= 0.0:
                 stats[m, 4] += 1.0
-            rate = 0.0
-            for q in range(6):
-                rate += w_val[m, q] * v[w_idx[m, q]]
-            snap[m, 0] = fm
-            snap[m, 1] = defl[m]
-            snap[m, 2] = rate
-            snap[m, 3] = length[m]
         stats[0, 5] += 1.0
         if rec_stride > 0 and int(state[4]) % rec_stride == 0:
             r = int(state[5])
@@ -411,6 +462,15 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot, m_diag, f_ext
                     rec[r, 1 + ndof + m] = force_new[m]
                     rec[r, 1 + ndof + nm + m] = length[m]
                 state[5] += 1
+    if nsteps > 0:          # the snapshot: values of the last step
+        for m in range(nm):
+            rate = 0.0
+            for q in range(6):
+                rate += w_val[m, q] * v[w_idx[m, q]]
+            snap[m, 0] = force_new[m]
+            snap[m, 1] = defl[m]
+            snap[m, 2] = rate
+            snap[m, 3] = length[m]
     return 0
 
 

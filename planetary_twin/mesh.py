@@ -49,14 +49,16 @@ def contact_length(s0: float, pitch: float, s_start: float, s_end: float, width:
         Total contact length [m] (``width / cos_bb`` per fully engaged line).
     """
     span = width * tan_bb
-    k_lo = math.ceil((s_start - span - s0) / pitch) - 1
-    k_hi = math.floor((s_end - s0) / pitch) + 1
+    inv_pitch = 1.0 / pitch
+    k_lo = math.ceil((s_start - span - s0) * inv_pitch) - 1
+    k_hi = math.floor((s_end - s0) * inv_pitch) + 1
+    inv_tan = 1.0 / tan_bb if span > 0.0 else 0.0
     total = 0.0
     for k in range(k_lo, k_hi + 1):
         s = s0 + k * pitch
         if span > 0.0:
-            z_lo = max(0.0, (s_start - s) / tan_bb)
-            z_hi = min(width, (s_end - s) / tan_bb)
+            z_lo = max(0.0, (s_start - s) * inv_tan)
+            z_hi = min(width, (s_end - s) * inv_tan)
             if z_hi > z_lo:
                 total += (z_hi - z_lo) / cos_bb
         elif s_start <= s < s_end:

@@ -140,6 +140,7 @@ class Stepper:
         self._f_max = math.sqrt(max(lam.max(), 1.0)) / (2 * math.pi)
         self._flags = 0
         self._gp = np.zeros(17)
+        self._gp[9] = model.cos_beta_b
         self.params = None
         if self.has_teeth:
             self.params = p = mesh_params(model)
@@ -172,6 +173,11 @@ class Stepper:
         self.acc = np.zeros(self.model.ndof)
         self._state = np.zeros(8)
         self._hist = np.zeros((2 * self._n, 2))   # forces of the last two steps
+        nm = 2 * self._n                            # the kernel's Woodbury factors
+        self._w_ref = np.zeros((nm, 6))
+        self._z_cols = np.zeros((nm, self.model.ndof))
+        self._s_mat = np.zeros((nm, nm))
+        self._prep = np.ones(1)
         self._theta = np.ones(1)     # contraction rate of the fixed point (kernel)
         self._state[0] = t
         self._t_target = t           # requested time; the model is at most a step behind
@@ -268,12 +274,13 @@ class Stepper:
         if self._ref is None:
             code = kernels.run_steps(
                 nsteps, dt, self._state, self.x, self.v, self.acc, a_inv, self._a_inv_t,
-                c_tot, self._m,
+                self._c_tot_t, self._m,
                 f_ext, self._flags, self._n, self.model.psi, self.model.base_radius["carrier"],
                 self.model.error_radial, self.model.error_tangential, self.model.separation,
                 self._gp, self._k_mean, self._w_val, self._w_idx, self._line_cache, w_sun,
                 w_ring, tol_force, self.relaxation, self.max_iter, self._stats, self._snap,
-                self._rec, self._rec_every, self._theta, inv_nominal, self._hist)
+                self._rec, self._rec_every, self._theta, inv_nominal, self._hist,
+                self._w_ref, self._z_cols, self._s_mat, self._prep)
         else:
             code = self._run_reference(nsteps, dt, a_mat, c_tot, f_ext, w_sun, w_ring,
                                        tol_force, inv_nominal)
@@ -304,6 +311,8 @@ class Stepper:
             a_mat = k_eff + np.diag(self._m) / (b * dt * dt) + g / (b * dt) * c_tot
             a_inv = np.linalg.inv(a_mat)
             self._a_inv_t = np.ascontiguousarray(a_inv.T)
+            self._c_tot_t = np.ascontiguousarray(c_tot.T)
+            self._prep[0] = 1.0          # the kernel's Woodbury factors depend on A
             self._ops = (a_inv, a_mat, np.ascontiguousarray(c_tot), f_ext)
             self._cache_key = key
         return self._ops
@@ -314,7 +323,7 @@ class Stepper:
         model = self.model
         w_val = np.zeros((2 * n, 6))
         w_idx = np.zeros((2 * n, 6), dtype=np.int64)
-        cache = np.zeros((2 * n, 4))
+        cache = np.zeros((2 * n, 6))
         rb = model.base_radius
         cb = model.cos_beta_b
         sun_xy, ring_xy, px, py, _ = planet_centres(model, None, with_errors=False)
@@ -335,7 +344,8 @@ class Stepper:
                     out = line_geometry(internal, c[0], c[1], px[j], py[j], self.params.rb[k],
                                         self.params.rb[1], self.params.ra[k],
                                         self.params.ra[1])
-                    cache[m] = out[0], out[2], out[3], out[4]
+                    cache[m] = (out[0], out[2], out[3], out[4], math.cos(out[0]),
+                                math.sin(out[0]))
         return w_val, w_idx, cache
 
     def _run_reference(self, nsteps, dt, a_mat, c_tot, f_ext, w_sun, w_ring, tol_force,
