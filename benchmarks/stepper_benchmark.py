@@ -9,7 +9,8 @@ the full system at every iteration), with their ratio; then the cost for 3 to 7
 planets; then the peak memory of the process.
 
 Run: ``.venv/bin/python benchmarks/stepper_benchmark.py [--seconds S] [--markdown]``.
-One process, one core; no timing is asserted anywhere.
+One process, one core; each figure is the best of three runs (the spread, slowest over
+fastest, is printed); no timing is asserted anywhere.
 """
 
 from __future__ import annotations
@@ -29,7 +30,18 @@ RPM = math.pi / 30
 
 
 def measure(model, rpm: float, geometry: str, kernel: str, seconds: float,
-            torque: float = 1000.0) -> dict:
+            torque: float = 1000.0, repeat: int = 3) -> dict:
+    """Best of ``repeat`` runs of :func:`measure_once` (timings on a shared machine
+    are noisy upwards only); ``spread`` is the slowest over the fastest."""
+    runs = [measure_once(model, rpm, geometry, kernel, seconds / repeat, torque)
+            for _ in range(repeat)]
+    best = min(runs, key=lambda r: r["us_per_step"])
+    best["spread"] = max(r["us_per_step"] for r in runs) / best["us_per_step"]
+    return best
+
+
+def measure_once(model, rpm: float, geometry: str, kernel: str, seconds: float,
+                 torque: float = 1000.0) -> dict:
     """Advance in 10 ms chunks (as the node does at 100 Hz) for about ``seconds`` of wall."""
     s = Stepper(model, geometry=geometry, kernel=kernel)
     w = rpm * RPM
@@ -68,8 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# default step: {Stepper(model).steps_per_mesh_period} steps per mesh period; "
           "torque 1000 N m; chunks of 10 ms model time")
     print("| sun speed [rpm] | geometry | kernel | steps/s | µs/step | iter/step | "
-          "real-time factor | speed-up vs baseline |")
-    print("|---:|---|---|---:|---:|---:|---:|---:|")
+          "real-time factor | speed-up vs baseline | spread |")
+    print("|---:|---|---|---:|---:|---:|---:|---:|---:|")
     for rpm in args.rpm:
         for geometry in ("constant", "varying"):
             fast = measure(model, rpm, geometry, "numba", args.seconds)
@@ -77,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
             for r, ratio in ((fast, fast["steps_per_s"] / base["steps_per_s"]), (base, 1.0)):
                 print(f"| {rpm:.0f} | {geometry} | {r['kernel']} | {r['steps_per_s']:,.0f} | "
                       f"{r['us_per_step']:.2f} | {r['iter_per_step']:.3f} | {r['rtf']:.2f} | "
-                      f"{ratio:.0f}x |")
+                      f"{ratio:.0f}x | {r['spread']:.2f} |")
             sys.stdout.flush()
 
     print("\n# cost versus number of planets (varying geometry, 3000 rpm, numba)")

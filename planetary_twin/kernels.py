@@ -189,25 +189,36 @@ def _solve(a_inv_t, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, out):
             cap[a, b] = kk[a] * s_mat[a, b]
         cap[a, a] += 1.0
         cap[a, nm] = kk[a] * wy
-    # Gaussian elimination with partial pivoting on the (nm x nm+1) augmented system
+    # Gaussian elimination on the (nm x nm+1) augmented system. I + K S is in practice
+    # strictly diagonally dominant (the mass term dominates A), and then elimination
+    # without pivoting is stable and dominance is kept; otherwise partial pivoting.
+    dominant = True
+    for a in range(nm):
+        off = 0.0
+        for b in range(nm):
+            if b != a:
+                off += abs(cap[a, b])
+        if off >= abs(cap[a, a]):
+            dominant = False
+            break
     for c in range(nm):
         p = c
-        big = abs(cap[c, c])
-        for r in range(c + 1, nm):
-            if abs(cap[r, c]) > big:
-                big = abs(cap[r, c])
-                p = r
+        if not dominant:
+            big = abs(cap[c, c])
+            for r in range(c + 1, nm):
+                if abs(cap[r, c]) > big:
+                    big = abs(cap[r, c])
+                    p = r
         if p != c:
             for q in range(nm + 1):
                 tmp = cap[c, q]
                 cap[c, q] = cap[p, q]
                 cap[p, q] = tmp
-        piv = cap[c, c]
+        inv_piv = 1.0 / cap[c, c]
         for r in range(c + 1, nm):
-            f = cap[r, c] / piv
-            if f != 0.0:
-                for q in range(c, nm + 1):
-                    cap[r, q] -= f * cap[c, q]
+            f = cap[r, c] * inv_piv
+            for q in range(c, nm + 1):
+                cap[r, q] -= f * cap[c, q]
     for c in range(nm - 1, -1, -1):
         s = cap[c, nm]
         for q in range(c + 1, nm):
@@ -286,6 +297,7 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot_t, m_diag, f_e
         prep[0] = 0.0
     kk = np.empty(nm)
     defl = np.empty(nm)
+    dnew = np.empty(nm)
     force = np.empty(nm)
     force_new = np.empty(nm)
     for step in range(nsteps):
@@ -304,9 +316,9 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot_t, m_diag, f_e
                   kst, length, line_cache)
         _deflections(xi, w_val, w_idx, sep, defl)
         drift = 0.0           # largest change of a structural-vector entry since w_ref
-        if varying:
+        if varying:           # (the rotation entries, base radii, do not change)
             for m in range(nm):
-                for q in range(6):
+                for q in (0, 1, 3, 4):
                     d = abs(w_val[m, q] - w_ref[m, q])
                     if d > drift:
                         drift = d
@@ -329,11 +341,12 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot_t, m_diag, f_e
                 rhs[i] = rhs0[i]
             for m in range(nm):
                 if kk[m] != 0.0:
-                    wx = 0.0          # (W̃ W̃ᵀ − W Wᵀ) x_i, zero with constant geometry
-                    rx = 0.0
+                    # (W̃ W̃ᵀ − W Wᵀ) x_i, zero with constant geometry; W·x_i = δ + δe
+                    wx = defl[m] + sep[m]
+                    rx = wx
                     if varying:
+                        rx = 0.0
                         for q in range(6):
-                            wx += w_val[m, q] * xi[w_idx[m, q]]
                             rx += w_ref[m, q] * xi[w_idx[m, q]]
                     for q in range(6):
                         rhs[w_idx[m, q]] += kk[m] * ((sep[m] - wx) * w_val[m, q]
@@ -345,12 +358,12 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot_t, m_diag, f_e
             corr = 0.0
             flip = False
             for m in range(nm):
-                s = 0.0
+                s = defl[m] + sep[m]            # W·x_i (defl is always that of x_i)
                 d = 0.0
                 for q in range(6):
-                    s += w_val[m, q] * xi[w_idx[m, q]]
                     d += w_val[m, q] * xg[w_idx[m, q]]
                 dm = s + omega * (d - s) - sep[m]      # deflection at the new iterate
+                dnew[m] = dm
                 force[m] = kk[m] * dm                   # with the operator just used
                 if (dm > 0.0) != (kk[m] != 0.0):
                     flip = True
@@ -367,17 +380,15 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot_t, m_diag, f_e
             # iteration has converged once the contact state is consistent. Varying:
             # the residual is the change of the mesh forces when the operator is
             # re-evaluated at the new iterate. Its evaluation is skipped when the
-            # contraction rate of earlier steps (theta, refreshed every 16 steps)
+            # contraction rate of earlier steps (theta, refreshed every 32 steps)
             # predicts it below the tolerance (Hairer & Wanner's stopping test).
             if not varying or (it == 1 and not flip and omega == 1.0
                                and theta[0] * corr + mism <= 0.5 * tol_force
-                               and int(state[4]) % 16 != 0):
+                               and int(state[4]) % 32 != 0):
                 if not flip:
                     for m in range(nm):
                         force_new[m] = force[m]
-                        defl[m] = force[m] / kk[m] if kk[m] != 0.0 else defl[m]
-                    if not varying:
-                        _deflections(xi, w_val, w_idx, sep, defl)
+                        defl[m] = dnew[m]
                     converged = True
                     break
                 _deflections(xi, w_val, w_idx, sep, defl)

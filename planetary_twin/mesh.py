@@ -50,20 +50,22 @@ def contact_length(s0: float, pitch: float, s_start: float, s_end: float, width:
     """
     span = width * tan_bb
     inv_pitch = 1.0 / pitch
-    k_lo = math.ceil((s_start - span - s0) * inv_pitch) - 1
-    k_hi = math.floor((s_end - s0) * inv_pitch) + 1
+    # lines that can touch the zone: s + span > s_start and s < s_end (a line exactly on
+    # a limit contributes nothing, so rounding of these bounds does not matter)
+    k_lo = math.ceil((s_start - span - s0) * inv_pitch)
+    k_hi = math.floor((s_end - s0) * inv_pitch)
     inv_tan = 1.0 / tan_bb if span > 0.0 else 0.0
-    total = 0.0
+    total = 0.0             # covered face width, summed over the lines
     for k in range(k_lo, k_hi + 1):
         s = s0 + k * pitch
         if span > 0.0:
             z_lo = max(0.0, (s_start - s) * inv_tan)
             z_hi = min(width, (s_end - s) * inv_tan)
             if z_hi > z_lo:
-                total += (z_hi - z_lo) / cos_bb
+                total += z_hi - z_lo
         elif s_start <= s < s_end:
             total += width
-    return total
+    return total / cos_bb if span > 0.0 else total
 
 
 def line_geometry(internal: bool, cx: float, cy: float, px: float, py: float, rb_g: float,
