@@ -56,18 +56,18 @@ def _geometry(x, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx
 
     gp = [rb_s, rb_p, rb_r, ra_s, ra_p, ra_r, pitch, width, tan_bb, cos_bb, flank_s,
     flank_r, k0_s, k0_r, tip_s, tip_p, tip_r] with tip = sqrt(ra² − rb²). line_cache
-    (2N, 6) holds phi, line, s_start, s_end, cos phi, sin phi of the constant
-    geometry. The varying branch is :func:`mesh.line_geometry` with the trigonometry
-    done by vector algebra
-    (one sqrt for the distance, one for sin α', a series for the small angle).
+    (2N, 8) holds phi, line, s_start, s_end, cos phi, sin phi of the constant
+    geometry, and cos ψ_j, sin ψ_j of the planet of the mesh. The varying branch is
+    :func:`mesh.line_geometry` with the trigonometry done by vector algebra (one sqrt
+    for the distance, one for sin α', a series for the small angle).
     """
     rb_s, rb_p, rb_r = gp[0], gp[1], gp[2]
     cb = gp[9]
     varying = (flags & FLAG_VARYING) != 0
     tvk = (flags & FLAG_TIME_VARYING_K) != 0
     for j in range(n):
-        cps = math.cos(psi[j])
-        sps = math.sin(psi[j])
+        cps = line_cache[j, 6]        # cos ψ_j, sin ψ_j
+        sps = line_cache[j, 7]
         if varying:
             dr = ex[j] + x[9 + 3 * j]
             dt = ey[j] + x[10 + 3 * j]
@@ -421,8 +421,8 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot_t, m_diag, f_e
             v[i] = v[i] + dt * ((1.0 - gamma) * acc[i] + gamma * a_new)
             acc[i] = a_new
             x[i] = xi[i]
-            if not math.isfinite(x[i]):
-                return 2
+        if not math.isfinite(_absmax(x)):     # NaN or inf anywhere
+            return 2
         state[0] += dt
         state[1] = th_s
         state[2] = th_r

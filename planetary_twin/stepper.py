@@ -323,7 +323,7 @@ class Stepper:
         model = self.model
         w_val = np.zeros((2 * n, 6))
         w_idx = np.zeros((2 * n, 6), dtype=np.int64)
-        cache = np.zeros((2 * n, 6))
+        cache = np.zeros((2 * n, 8))
         rb = model.base_radius
         cb = model.cos_beta_b
         sun_xy, ring_xy, px, py, _ = planet_centres(model, None, with_errors=False)
@@ -335,6 +335,7 @@ class Stepper:
                      -1.0)):
                 d = model.psi[j] - phi
                 w_idx[m] = [c0, c0 + 1, c0 + 2, p, p + 1, p + 2]
+                cache[m, 6:] = math.cos(model.psi[j]), math.sin(model.psi[j])
                 w_val[m] = np.array([-math.sin(phi), math.cos(phi), rbg, -math.sin(d),
                                      -math.cos(d), sign * rb["planet"]]) * cb
                 if self.params is not None:
@@ -344,8 +345,8 @@ class Stepper:
                     out = line_geometry(internal, c[0], c[1], px[j], py[j], self.params.rb[k],
                                         self.params.rb[1], self.params.ra[k],
                                         self.params.ra[1])
-                    cache[m] = (out[0], out[2], out[3], out[4], math.cos(out[0]),
-                                math.sin(out[0]))
+                    cache[m, :6] = (out[0], out[2], out[3], out[4], math.cos(out[0]),
+                                    math.sin(out[0]))
         return w_val, w_idx, cache
 
     def _run_reference(self, nsteps, dt, a_mat, c_tot, f_ext, w_sun, w_ring, tol_force,
