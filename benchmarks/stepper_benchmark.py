@@ -8,7 +8,7 @@ kernel, and the same for the straightforward baseline measured in the same run
 the full system at every iteration), with their ratio; then the cost for 3 to 7
 planets; then the peak memory of the process.
 
-Run: ``.venv/bin/python benchmarks/stepper_benchmark.py [--seconds S] [--markdown]``.
+Run: ``.venv/bin/python benchmarks/stepper_benchmark.py [--seconds S] [--cpu N]``.
 One process, one core; each figure is the best of three runs (the spread, slowest over
 fastest, is printed); no timing is asserted anywhere.
 """
@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 import resource
 import sys
 import time
@@ -72,13 +73,26 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=1.5, help="wall time per measurement")
     ap.add_argument("--rpm", type=float, nargs="*",
                     default=[1000.0, 3000.0, 10000.0, 18000.0])
+    ap.add_argument("--warmup", type=float, default=5.0, help="seconds of stepping before "
+                    "the first measurement (default 5)")
+    ap.add_argument("--cpu", type=int, default=None,
+                    help="pin the process to this CPU (os.sched_setaffinity); on the "
+                         "project's VMs CPU 0 also serves the host's I/O and is slower and "
+                         "noisier, so --cpu 1 gives steadier figures")
     args = ap.parse_args(argv)
+    if args.cpu is not None:
+        os.sched_setaffinity(0, {args.cpu})
     cfg = load_config("default")
     model = build_model(cfg)
+    # warm up (compile, caches, and the host's CPU frequency: the first seconds of a
+    # process ran up to 1.6 times slower on the project's VMs)
+    measure_once(model, 3000.0, "varying", "numba", args.warmup)
 
     print(f"# stepper benchmark: {cfg.name}")
-    print(f"# default step: {Stepper(model).steps_per_mesh_period} steps per mesh period; "
-          "torque 1000 N m; chunks of 10 ms model time")
+    cpus = sorted(os.sched_getaffinity(0))
+    print(f"# default step: {Stepper(model).steps_per_mesh_period} steps per mesh period "
+          f"(and 6 per period of the highest mode); torque 1000 N m; chunks of 10 ms model "
+          f"time; CPU(s) {cpus}")
     print("| sun speed [rpm] | geometry | kernel | steps/s | µs/step | iter/step | "
           "real-time factor | speed-up vs baseline | spread |")
     print("|---:|---|---|---:|---:|---:|---:|---:|---:|")
