@@ -90,9 +90,10 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"# stepper benchmark: {cfg.name}")
     cpus = sorted(os.sched_getaffinity(0))
-    print(f"# default step: {Stepper(model).steps_per_mesh_period} steps per mesh period "
-          f"(and 6 per period of the highest mode); torque 1000 N m; chunks of 10 ms model "
-          f"time; CPU(s) {cpus}")
+    probe = Stepper(model)
+    print(f"# default step: {probe.steps_per_mesh_period} steps per mesh period and at "
+          f"least {probe.steps_per_mode_period:g} per period of the highest mode; torque "
+          f"1000 N m; chunks of 10 ms model time; CPU(s) {cpus}")
     print("| sun speed [rpm] | geometry | kernel | steps/s | µs/step | iter/step | "
           "real-time factor | speed-up vs baseline | spread |")
     print("|---:|---|---|---:|---:|---:|---:|---:|---:|")

@@ -104,7 +104,7 @@ class Stepper:
     def __init__(self, model: Model, geometry: str = "varying",
                  steps_per_mesh_period: int = 24, kernel: str = "numba", tol: float = 1e-4,
                  relaxation: float = 1.0, max_iter: int = 50, record_every: int = 0,
-                 record_capacity: int = 0, steps_per_mode_period: float = 6.0):
+                 record_capacity: int = 0, steps_per_mode_period: float = 5.0):
         if geometry not in GEOMETRIES:
             raise ValueError(f"geometry must be one of {GEOMETRIES}, got {geometry!r}")
         if kernel not in KERNELS:
