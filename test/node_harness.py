@@ -26,6 +26,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
+from rclpy.parameter import Parameter  # noqa: E402
+
+from planetary_twin.ros.node import TwinNode  # noqa: E402
 from planetary_twin.ros.player import BagPlayer  # noqa: E402
 
 DOMAIN_ID = int(os.environ['PTW_TEST_DOMAIN_ID'])
@@ -185,3 +188,33 @@ def make_executor(context, *nodes):
     for n in nodes:
         ex.add_node(n)
     return ex
+
+
+def sim_twins():
+    """Body of a fixture: yields ``start(**parameter_overrides) -> SimTimeRun``.
+
+    Every twin node it starts (use_sim_time, with a Driver) shares one context; all
+    of them, the context and the shared-memory segments they left are cleaned up
+    when the fixture ends.
+    """
+    before = shm_segments()
+    context = make_context()
+    made = []
+
+    def start(**overrides):
+        ov = [Parameter('use_sim_time', value=True)]
+        ov += [Parameter(k, value=v) for k, v in overrides.items()]
+        twin = TwinNode(context=context, parameter_overrides=ov)
+        driver = Driver(context)
+        ex = make_executor(context, twin, driver.node)
+        made.append((twin, driver, ex))
+        return SimTimeRun(twin, driver, ex)
+
+    yield start
+    for twin, driver, ex in made:
+        ex.shutdown()
+        twin.close()
+        twin.destroy_node()
+        driver.destroy()
+    rclpy.try_shutdown(context=context)
+    remove_new_shm(before)

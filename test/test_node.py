@@ -4,8 +4,7 @@ import math
 
 import pytest
 
-from node_harness import (Driver, make_context, make_executor, remove_new_shm, shm_segments,
-                          SimTimeRun, spin_until)
+from node_harness import make_context, remove_new_shm, shm_segments, sim_twins, spin_until
 
 import rclpy
 from rclpy.parameter import Parameter
@@ -20,27 +19,7 @@ T0 = 1_000 * 1_000_000_000         # sim time origin of the tests (1000 s)
 @pytest.fixture
 def sim():
     """A twin node with use_sim_time and a driver, in one context."""
-    before = shm_segments()
-    context = make_context()
-    made = []
-
-    def start(**overrides):
-        ov = [Parameter('use_sim_time', value=True)]
-        ov += [Parameter(k, value=v) for k, v in overrides.items()]
-        twin = TwinNode(context=context, parameter_overrides=ov)
-        driver = Driver(context)
-        ex = make_executor(context, twin, driver.node)
-        made.append((twin, driver, ex))
-        return SimTimeRun(twin, driver, ex)
-
-    yield start
-    for twin, driver, ex in made:
-        ex.shutdown()
-        twin.close()
-        twin.destroy_node()
-        driver.destroy()
-    rclpy.try_shutdown(context=context)
-    remove_new_shm(before)
+    yield from sim_twins()
 
 
 def _finite(msg):

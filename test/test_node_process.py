@@ -10,12 +10,9 @@ import sys
 import pytest
 
 from node_harness import (DOMAIN_ID, Driver, make_context, make_executor, remove_new_shm,
-                          shm_segments, SimTimeRun, spin_until)
+                          shm_segments, sim_twins, spin_until)
 
 import rclpy
-from rclpy.parameter import Parameter
-
-from planetary_twin.ros.node import TwinNode
 
 REPO = Path(__file__).resolve().parent.parent
 MS = 1_000_000
@@ -111,27 +108,7 @@ def test_process_with_bad_parameters_exits_with_an_error(tmp_path):
 
 @pytest.fixture
 def twin_in_process():
-    before = shm_segments()
-    context = make_context()
-    made = []
-
-    def start(**overrides):
-        ov = [Parameter('use_sim_time', value=True)]
-        ov += [Parameter(k, value=v) for k, v in overrides.items()]
-        twin = TwinNode(context=context, parameter_overrides=ov)
-        driver = Driver(context)
-        ex = make_executor(context, twin, driver.node)
-        made.append((twin, driver, ex))
-        return SimTimeRun(twin, driver, ex)
-
-    yield start
-    for twin, driver, ex in made:
-        ex.shutdown()
-        twin.close()
-        twin.destroy_node()
-        driver.destroy()
-    rclpy.try_shutdown(context=context)
-    remove_new_shm(before)
+    yield from sim_twins()
 
 
 def test_unwritable_recording_path_logs_and_keeps_publishing(twin_in_process):
