@@ -144,11 +144,11 @@ def _geometry(x, th_s, th_r, flags, n, psi, rc, ex, ey, gp, k_mean, w_val, w_idx
 
 
 @njit(cache=True)
-def _prepare(a_inv, a_inv_t, w_val, w_idx, z_cols, s_mat):
+def _prepare(a_inv_t, w_val, w_idx, z_cols, s_mat):
     """Z_m = A⁻¹ W_m (columns) and S_ab = W_a · Z_b for the sparse rows W (6 entries)."""
-    ndof = a_inv.shape[0]
+    ndof = a_inv_t.shape[0]
     nm = w_val.shape[0]
-    for m in range(nm):       # a_inv holds A⁻ᵀ: row r of it is column r of A⁻¹
+    for m in range(nm):       # row r of A⁻ᵀ is column r of A⁻¹
         for i in range(ndof):
             z_cols[m, i] = 0.0
         for q in range(6):
@@ -242,7 +242,7 @@ def _deflections(x, w_val, w_idx, sep, defl):
 
 
 @njit(cache=True)
-def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot_t, m_diag, f_ext, flags, n,
+def run_steps(nsteps, dt, state, x, v, acc, a_inv_t, c_tot_t, m_diag, f_ext, flags, n,
               psi, rc, ex, ey, sep, gp, k_mean, w_val, w_idx, line_cache, w_sun, w_ring,
               tol_force, relax, max_iter, stats, snap, rec, rec_stride, theta, inv_nominal,
               hist, w_ref, z_cols, s_mat, prep):
@@ -293,7 +293,7 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot_t, m_diag, f_e
         for m in range(nm):
             for q in range(6):
                 w_ref[m, q] = w_val[m, q]
-        _prepare(a_inv, a_inv_t, w_ref, w_idx, z_cols, s_mat)
+        _prepare(a_inv_t, w_ref, w_idx, z_cols, s_mat)
         prep[0] = 0.0
     kk = np.empty(nm)
     defl = np.empty(nm)
@@ -326,7 +326,7 @@ def run_steps(nsteps, dt, state, x, v, acc, a_inv, a_inv_t, c_tot_t, m_diag, f_e
                 for m in range(nm):
                     for q in range(6):
                         w_ref[m, q] = w_val[m, q]
-                _prepare(a_inv, a_inv_t, w_ref, w_idx, z_cols, s_mat)
+                _prepare(a_inv_t, w_ref, w_idx, z_cols, s_mat)
                 drift = 0.0
         converged = False
         it = 0

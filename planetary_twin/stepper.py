@@ -188,7 +188,6 @@ class Stepper:
         self._torque_time = 0.0
         self._window_t0 = t
         self.window_stats(reset=True)
-        self._state[5] = 0
 
     @property
     def t(self) -> float:
@@ -268,12 +267,12 @@ class Stepper:
         nsteps = int(math.floor((self._t_target - self.t) / dt + 1e-9))
         if nsteps <= 0:
             return
-        a_inv, a_mat, c_tot, f_ext = self._operators(dt, omega_c, float(torque))
+        a_mat, c_tot, f_ext = self._operators(dt, omega_c, float(torque))
         tol_force = max(self.tol * self.model.nominal_mesh_force(max(torque, 1e-9)), 1e-6)
         inv_nominal = 1.0 / self.model.nominal_mesh_force(torque) if torque > 0 else 0.0
         if self._ref is None:
             code = kernels.run_steps(
-                nsteps, dt, self._state, self.x, self.v, self.acc, a_inv, self._a_inv_t,
+                nsteps, dt, self._state, self.x, self.v, self.acc, self._a_inv_t,
                 self._c_tot_t, self._m,
                 f_ext, self._flags, self._n, self.model.psi, self.model.base_radius["carrier"],
                 self.model.error_radial, self.model.error_tangential, self.model.separation,
@@ -309,11 +308,10 @@ class Stepper:
                 k_eff -= omega_c ** 2 * self._l
                 f_ext = f_ext + centrifugal_forcing(self.model, omega_c)
             a_mat = k_eff + np.diag(self._m) / (b * dt * dt) + g / (b * dt) * c_tot
-            a_inv = np.linalg.inv(a_mat)
-            self._a_inv_t = np.ascontiguousarray(a_inv.T)
+            self._a_inv_t = np.ascontiguousarray(np.linalg.inv(a_mat).T)
             self._c_tot_t = np.ascontiguousarray(c_tot.T)
             self._prep[0] = 1.0          # the kernel's Woodbury factors depend on A
-            self._ops = (a_inv, a_mat, np.ascontiguousarray(c_tot), f_ext)
+            self._ops = (a_mat, c_tot, f_ext)
             self._cache_key = key
         return self._ops
 
