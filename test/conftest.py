@@ -13,7 +13,7 @@ import yaml
 
 from planetary_twin.config import bundled_config_path
 
-# Cooley & Parker (2012), Table 1 (see /work/shared/docs/model-notes.md): a Lin-Parker
+# Cooley & Parker (2012), Table 1 (see docs/model.md, Validation): a Lin-Parker
 # lumped model, values in u = r theta units, so any base radii give the same modes.
 CP_PLANET_MASS = 1.86
 CP_PIN = 1e7

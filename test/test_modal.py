@@ -1,7 +1,7 @@
 """Modal analysis against Cooley & Parker (2012) and the Lin & Parker modal structure.
 
 Expected numbers come from the literature (the table in
-/work/shared/docs/model-notes.md) and from structural properties, never from this code.
+the project notes on the model) and from structural properties, never from this code.
 """
 
 from __future__ import annotations
