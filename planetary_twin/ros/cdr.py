@@ -104,6 +104,26 @@ def _compile(type_name: str, depth: int) -> tuple:
     return tuple(ops)
 
 
+def _align(pos: int, size: int, gaps: list) -> int:
+    """Offset of the next item aligned to ``size`` bytes; the padding skipped is a gap.
+
+    CDR alignment counts from the payload start, after the 4-byte encapsulation header.
+    """
+    pad = (4 - pos) % size
+    if pad:
+        gaps.append((pos, pos + pad))
+    return pos + pad
+
+
+def _count(buf: Buffer, pos: int, end: int, u32: struct.Struct, gaps: list,
+           what: str = 'a sequence count') -> tuple[int, int]:
+    """Read an aligned uint32 (a sequence count or a string length); value, next offset."""
+    pos = _align(pos, 4, gaps)
+    if pos + 4 > end:
+        raise CdrError(f'payload ends at byte {end} inside {what}')
+    return u32.unpack_from(buf, pos)[0], pos + 4
+
+
 def _walk(buf: Buffer, pos: int, ops: tuple, u32: struct.Struct, gaps: list) -> int:
     """Return the offset after one message of layout ``ops`` starting at ``pos``."""
     end = len(buf)
@@ -112,64 +132,29 @@ def _walk(buf: Buffer, pos: int, ops: tuple, u32: struct.Struct, gaps: list) -> 
         if kind == _PRIM:
             size, count = op[1], op[2]
             if count:
-                pad = (4 - pos) % size
-                if pad:
-                    gaps.append((pos, pos + pad))
-                    pos += pad
-                pos += size * count
+                pos = _align(pos, size, gaps) + size * count
         elif kind == _STR or kind == _SSEQ:
             if kind == _STR:
                 count = op[1]
             else:
-                pad = (4 - pos) % 4
-                if pad:
-                    gaps.append((pos, pos + pad))
-                    pos += pad
-                if pos + 4 > end:
-                    raise CdrError(f'payload ends at byte {end} inside a sequence count')
-                count = u32.unpack_from(buf, pos)[0]
-                pos += 4
+                count, pos = _count(buf, pos, end, u32, gaps)
             for _ in range(count):
-                pad = (4 - pos) % 4
-                if pad:
-                    gaps.append((pos, pos + pad))
-                    pos += pad
-                if pos + 4 > end:
-                    raise CdrError(f'payload ends at byte {end} inside a string length')
-                length = u32.unpack_from(buf, pos)[0]
-                pos += 4 + length
+                length, pos = _count(buf, pos, end, u32, gaps, 'a string length')
+                pos += length
                 if pos > end:
                     raise CdrError(f'string of {length} bytes runs past the payload end '
                                    f'({end} bytes)')
         elif kind == _PSEQ:
             size = op[1]
-            pad = (4 - pos) % 4
-            if pad:
-                gaps.append((pos, pos + pad))
-                pos += pad
-            if pos + 4 > end:
-                raise CdrError(f'payload ends at byte {end} inside a sequence count')
-            count = u32.unpack_from(buf, pos)[0]
-            pos += 4
+            count, pos = _count(buf, pos, end, u32, gaps)
             if count:
-                pad = (4 - pos) % size
-                if pad:
-                    gaps.append((pos, pos + pad))
-                    pos += pad
-                pos += size * count
+                pos = _align(pos, size, gaps) + size * count
         else:
             sub = op[1]
             if kind == _NEST:
                 count = op[2]
             else:
-                pad = (4 - pos) % 4
-                if pad:
-                    gaps.append((pos, pos + pad))
-                    pos += pad
-                if pos + 4 > end:
-                    raise CdrError(f'payload ends at byte {end} inside a sequence count')
-                count = u32.unpack_from(buf, pos)[0]
-                pos += 4
+                count, pos = _count(buf, pos, end, u32, gaps)
             for _ in range(count):
                 pos = _walk(buf, pos, sub, u32, gaps)
         if pos > end:
