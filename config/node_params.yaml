@@ -122,7 +122,7 @@
     # Whole order-base revolutions (carrier for a fixed ring) in the synchronous average
     vibration_revolutions: 8
     # Length of the vibration/signal blocks on the node clock (the sensor model and the order tracking run once per block) [s]
-    vibration_block_s: 0.1
+    vibration_block_s: 0.25
     # Measured accelerometer input: none | imu (sensor_msgs/Imu, one sample per message) | block (std_msgs/Float64MultiArray sample blocks, the vibration/signal layout)
     vibration_measured_type: "none"
     # Topic of the measured accelerometer (remap it here)

@@ -434,7 +434,7 @@ PARAMETERS = (
     ),
     Param(
         "vibration_block_s",
-        0.1,
+        0.25,
         "Length of the vibration/signal blocks on the node clock (the sensor model and "
         "the order tracking run once per block) [s]",
         0.01,

@@ -36,13 +36,8 @@ from planetary_twin.twin import diagnostics
 from planetary_twin.twin.runner import StepRows
 from planetary_twin.vibration import messages as vmsg
 from planetary_twin.vibration.accelerometer import MeasuredAccelerometer
-from planetary_twin.vibration.indicators import INDICATOR_KEYS, indicators, residual_signal
-from planetary_twin.vibration.orders import (
-    SIDEBANDS,
-    OrderTracker,
-    order_spectrum,
-    sideband_families,
-)
+from planetary_twin.vibration.indicators import INDICATOR_KEYS, window_analysis
+from planetary_twin.vibration.orders import SIDEBANDS, OrderTracker, sideband_families
 from planetary_twin.vibration.sensor import SensorModel, order_base_speed, settings_from_config
 
 __all__ = [
@@ -118,7 +113,7 @@ class VibrationSettings:
     """
 
     revolutions: int = 8
-    block_s: float = 0.1
+    block_s: float = 0.25
     measured: str = "none"
     axis: str = "x"
     sensor: int = 0
@@ -210,15 +205,13 @@ class _Channel:
         for c in range(self.tracker.channels):
             a = avg[c] if avg is not None else None
             hist = self.na4[c].values()  # a view: no list of up to 3 600 per window
-            ind = indicators(rec[c], a, self.mesh_order, hist)
-            if a is not None:
-                orders, amps = order_spectrum(a)
-                spectra.append((orders[: top_order + 1], amps[: top_order + 1]))
-                r = residual_signal(a, self.mesh_order)
-                self.na4[c].append(float(np.var(r)))
+            found = window_analysis(rec[c], a, self.mesh_order, hist)
+            if found.orders is not None and found.amplitudes is not None:
+                spectra.append((found.orders[: top_order + 1], found.amplitudes[: top_order + 1]))
+                self.na4[c].append(found.residual_variance)
             else:
                 spectra.append(None)
-            values.append(ind)
+            values.append(found.indicators)
         return spectra, values, [rec.shape[-1]]
 
 

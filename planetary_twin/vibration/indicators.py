@@ -27,14 +27,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from planetary_twin.vibration.orders import SIDEBANDS, order_spectrum
+from planetary_twin.vibration.sensor_kernel import njit
 
 __all__ = [
     "INDICATOR_KEYS",
     "indicators",
+    "window_analysis",
+    "WindowAnalysis",
     "kurtosis",
     "difference_signal",
     "residual_signal",
@@ -59,21 +63,55 @@ SHAFT_ORDERS = (1, 2)  # the base orders removed with the mesh components
 ZERO_AMPLITUDE = 1e-9
 
 
+@njit(cache=True, fastmath={"reassoc"})
+def _moments(x):
+    """(mean of x², max |x|, m2, m4) of ``x`` about its mean, in two passes and no
+    temporaries (numpy's eight passes and five temporaries of a 25 600-sample window cost
+    0.1 ms hot and up to 1 ms in the live twin's cold caches; this 15 µs hot). The sums
+    may be reassociated (vectorised): they differ from numpy's pairwise ones in the
+    last digits. NaN everywhere when a value is not finite."""
+    n = x.shape[0]
+    s = 0.0
+    ss = 0.0
+    peak = 0.0
+    for i in range(n):
+        v = x[i]
+        s += v
+        ss += v * v
+        a = abs(v)
+        if a > peak:
+            peak = a
+    if not (math.isfinite(s) and math.isfinite(ss)):
+        return math.nan, math.nan, math.nan, math.nan
+    mean = s / n
+    m2 = 0.0
+    m4 = 0.0
+    for i in range(n):
+        d = x[i] - mean
+        d2 = d * d
+        m2 += d2
+        m4 += d2 * d2
+    return ss / n, peak, m2 / n, m4 / n
+
+
+def _record_moments(x: np.ndarray) -> tuple[float, float, float, float]:
+    if x.size == 0:
+        return math.nan, math.nan, math.nan, math.nan
+    return _moments(np.ascontiguousarray(x, dtype=float))
+
+
 def kurtosis(x: np.ndarray) -> float:
     """Fourth standardised moment about the mean, ``m4 / m2²`` (NaN for a constant)."""
-    x = np.asarray(x, dtype=float)
-    if x.size == 0:
-        return math.nan
-    d = x - x.mean()
-    d2 = d * d  # (d²)², not d**4: numpy's power costs 50 times a product (1.4 ms / 25 600)
-    m2 = float(np.mean(d2))
+    _, _, m2, m4 = _record_moments(np.asarray(x, dtype=float))
     if not m2 > 0:
         return math.nan
-    return float(np.mean(d2 * d2) / (m2 * m2))
+    return float(m4 / (m2 * m2))
 
 
-def _remove_orders(s: np.ndarray, orders: set[int]) -> np.ndarray:
-    spec = np.fft.rfft(np.asarray(s, dtype=float))
+def _remove_orders(s: np.ndarray, orders: set[int], spec: np.ndarray | None = None) -> np.ndarray:
+    """``s`` without the given orders (``spec``: its ``rfft`` when already computed)."""
+    if spec is None:
+        spec = np.fft.rfft(np.asarray(s, dtype=float))
     keep = np.ones(spec.size, bool)
     for k in orders:
         if 0 <= k < spec.size:
@@ -86,19 +124,25 @@ def _mesh_harmonics(p: int, mesh_order: float) -> list[int]:
     return [h * z for h in range(1, p // 2 // max(z, 1) + 1) if h * z <= p // 2]
 
 
-def difference_signal(average: np.ndarray, mesh_order: float) -> np.ndarray:
-    """The synchronous average without order 0, orders 1-2, mesh harmonics and hZ ± 1."""
-    p = len(average)
+def _difference_orders(p: int, mesh_order: float) -> set[int]:
     regular = {0, *SHAFT_ORDERS}
     for c in _mesh_harmonics(p, mesh_order):
         regular |= {c - 1, c, c + 1}
-    return _remove_orders(average, regular)
+    return regular
+
+
+def _residual_orders(p: int, mesh_order: float) -> set[int]:
+    return {0, *SHAFT_ORDERS, *_mesh_harmonics(p, mesh_order)}
+
+
+def difference_signal(average: np.ndarray, mesh_order: float) -> np.ndarray:
+    """The synchronous average without order 0, orders 1-2, mesh harmonics and hZ ± 1."""
+    return _remove_orders(average, _difference_orders(len(average), mesh_order))
 
 
 def residual_signal(average: np.ndarray, mesh_order: float) -> np.ndarray:
     """The synchronous average without order 0, orders 1-2 and the mesh harmonics."""
-    p = len(average)
-    return _remove_orders(average, {0, *SHAFT_ORDERS, *_mesh_harmonics(p, mesh_order)})
+    return _remove_orders(average, _residual_orders(len(average), mesh_order))
 
 
 def ser_by_harmonic(
@@ -145,34 +189,66 @@ def indicators(
         Exactly :data:`INDICATOR_KEYS`; NaN where undefined (the caller maps NaN to
         ``null`` with a reason).
     """
+    return window_analysis(signal, averaged, mesh_order, variance_history).indicators
+
+
+@dataclass(frozen=True)
+class WindowAnalysis:
+    """What :func:`window_analysis` finds in a record and its synchronous average.
+
+    Attributes
+    ----------
+    indicators : dict
+        Exactly :data:`INDICATOR_KEYS` (as :func:`indicators`).
+    orders, amplitudes : ndarray or None
+        The average's order spectrum (as :func:`~planetary_twin.vibration.orders.
+        order_spectrum`); ``None`` without an average.
+    residual_variance : float
+        Variance of the average's residual signal (NA4's run entry); NaN without one.
+    """
+
+    indicators: dict[str, float]
+    orders: np.ndarray | None
+    amplitudes: np.ndarray | None
+    residual_variance: float
+
+
+def window_analysis(
+    signal: np.ndarray,
+    averaged: np.ndarray | None = None,
+    mesh_order: float = 0.0,
+    variance_history: Sequence[float] | np.ndarray | None = None,
+) -> WindowAnalysis:
+    """:func:`indicators`, the average's order spectrum and its residual variance, from
+    one FFT of the average (the live twin's window: three FFTs and two inverse ones
+    fewer than computing each apart; the same values to the bit)."""
     x = np.asarray(signal, dtype=float)
     nan = math.nan
-    if x.size:
-        rms = float(np.sqrt(np.mean(x * x)))
-        peak = float(np.max(np.abs(x)))
-    else:
-        rms = peak = nan
+    mean_square, peak, m2, m4 = _record_moments(x)
+    rms = math.sqrt(mean_square) if mean_square >= 0 else nan
     out = {
         "rms_m_s2": rms,
         "peak_m_s2": peak,
         "crest_factor": peak / rms if rms > 0 else nan,
-        "kurtosis": kurtosis(x),
+        "kurtosis": float(m4 / (m2 * m2)) if m2 > 0 else nan,
         "fm0": nan,
         "fm4": nan,
         "na4": nan,
         "ser": nan,
     }
     if averaged is None or not np.all(np.isfinite(averaged)) or mesh_order <= 0:
-        return out
+        return WindowAnalysis(out, None, None, nan)
     s = np.asarray(averaged, dtype=float)
-    orders, amps = order_spectrum(s)
-    mesh = _mesh_harmonics(len(s), mesh_order)
+    p = len(s)
+    spec = np.fft.rfft(s)
+    orders, amps = order_spectrum(s, spec)
+    mesh = _mesh_harmonics(p, mesh_order)
     total = float(sum(amps[c] for c in mesh))
     out["fm0"] = (
         float((s.max() - s.min()) / total) if total > ZERO_AMPLITUDE * float(np.max(amps)) else nan
     )
-    out["fm4"] = kurtosis(difference_signal(s, mesh_order))
-    r = residual_signal(s, mesh_order)
+    out["fm4"] = kurtosis(_remove_orders(s, _difference_orders(p, mesh_order), spec))
+    r = _remove_orders(s, _residual_orders(p, mesh_order), spec)
     d = r - r.mean()
     d2 = d * d
     m2 = float(np.mean(d2))
@@ -189,4 +265,4 @@ def indicators(
         num += sum(amps[c - i] + amps[c + i] for i in range(1, SIDEBANDS + 1) if c - i > 0)
         den += amps[c]
     out["ser"] = float(num / den) if den > ZERO_AMPLITUDE * float(np.max(amps)) else nan
-    return out
+    return WindowAnalysis(out, orders, amps, float(np.var(r)))

@@ -46,8 +46,10 @@ CUTOFF = 0.9
 #: Fractional positions of the polyphase table (weights linearly interpolated between
 #: them: error below 1e-7 of the line at 0.4 fs).
 PHASES = 256
-#: Samples collected before :meth:`OrderTracker.push` resamples them.
-BATCH = 4096
+#: Samples collected before :meth:`OrderTracker.push` resamples them (at 25.6 kHz, 1.6
+#: times a second: the Python around each resampling, about 60 µs, then costs 0.1 ms per
+#: model second instead of 0.4 with 4 096).
+BATCH = 16384
 
 
 def default_points_per_revolution(mesh_order: float, samples_per_revolution: float = 0.0) -> int:
@@ -58,17 +60,21 @@ def default_points_per_revolution(mesh_order: float, samples_per_revolution: flo
     return 1 << math.ceil(math.log2(need))
 
 
-def order_spectrum(average: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def order_spectrum(
+    average: np.ndarray, rfft: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Orders 0..P/2 and their amplitudes (peak, in the signal's unit) of one revolution.
 
     Parameters
     ----------
     average : ndarray, (P,)
         One base revolution at equally spaced angles (a synchronous average).
+    rfft : ndarray, optional
+        ``np.fft.rfft(average)`` when the caller has it already.
     """
     x = np.asarray(average, dtype=float)
     p = x.size
-    spec = np.fft.rfft(x) / p
+    spec = (np.fft.rfft(x) if rfft is None else rfft) / p
     amp = 2.0 * np.abs(spec)
     amp[0] = abs(spec[0])
     if p % 2 == 0:

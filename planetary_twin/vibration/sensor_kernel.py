@@ -230,42 +230,41 @@ def rows_to_fine(
             hseg = ts - ta
             if hseg > 0.0:
                 k = st[ST_K_EDGE]
-                e = (k - 0.5) * dfine
                 x0 = ta
                 for q in range(n_s):  # the segment's slope, once (not per box)
                     slope_now[q] = (sig_new[q] - sig_prev[q]) / hseg
                     v_now[q] = sig_prev[q] + slope_now[q] * (x0 - ta)
-                # the edges in the segment, then per sensor the boxes with the state in
-                # locals (the same operations in the same order as box by box across
-                # sensors: the same values to the bit)
-                nb = 0
-                while e <= ts:
-                    nb += 1
-                    k += 1.0
-                    e = (k - 0.5) * dfine
+                # the edges e = (k - 1/2) d in the segment: the last k with e <= ts, from
+                # the closed form checked against the same product (monotone in k)
+                k_end = math.floor(ts * inv_dfine + 0.5)
+                while (k_end + 0.5) * dfine <= ts:
+                    k_end += 1.0
+                while k_end >= k and (k_end - 0.5) * dfine > ts:
+                    k_end -= 1.0
+                nb = int(k_end - k + 1.0) if k_end >= k else 0
+                k += nb
                 if nf + nb > fine.shape[1]:
                     return -1, k_first  # the caller's buffer is too small
                 if nb > 0 and k_first < 0:
                     k_first = int(st[ST_K_EDGE]) - 1
-                for q in range(n_s):
-                    sp = sig_prev[q]
-                    sl = slope_now[q]
-                    v0 = v_now[q]
-                    ig = integ[q]
-                    kq = st[ST_K_EDGE]
-                    xq = x0
-                    fq = fine[q]
-                    for b in range(nb):
-                        eb = (kq - 0.5) * dfine
-                        v1 = sp + sl * (eb - ta)
-                        ig += 0.5 * (v0 + v1) * (eb - xq)
-                        fq[nf + b] = ig * inv_dfine
-                        ig = 0.0
-                        v0 = v1
-                        xq = eb
-                        kq += 1.0
-                    v_now[q] = v0
-                    integ[q] = ig
+                if nb > 0:
+                    k0 = st[ST_K_EDGE]
+                    e0 = (k0 - 0.5) * dfine
+                    e_last = (k0 + (nb - 1) - 0.5) * dfine
+                    for q in range(n_s):
+                        sp = sig_prev[q]
+                        sl = slope_now[q]
+                        fq = fine[q]
+                        # the first box: what the earlier segments left plus [x0, e0]
+                        v1 = sp + sl * (e0 - ta)
+                        fq[nf] = (integ[q] + 0.5 * (v_now[q] + v1) * (e0 - x0)) * inv_dfine
+                        # the boxes wholly inside the segment: the linear signal's mean
+                        # over a box is its value at the box's centre (k0 + b - 1) d (a
+                        # loop without a carried state, which the compiler vectorises)
+                        for b in range(1, nb):
+                            fq[nf + b] = sp + sl * ((k0 + (b - 1.0)) * dfine - ta)
+                        v_now[q] = sp + sl * (e_last - ta)
+                        integ[q] = 0.0
                 if nb > 0:
                     x0 = (k - 1.0 - 0.5) * dfine
                 nf += nb
