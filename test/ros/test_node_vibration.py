@@ -122,9 +122,10 @@ def test_live_vibration_with_a_measured_imu_equals_the_replay_of_its_recording(t
     assert {code for _, code, _ in report["findings"]} == {"MESSAGE_PUBLISH_TIME_AFTER_LOG_TIME"}
     got = _records(live, topics)
     assert len(got["/accelerometer"]) == sent > 5000
-    # a block at 20 ms (the first tick with samples), at every 0.1 s and at the window
-    # ends that are not also block ends (0.51 s, 1.01 s: the twin started at 10 ms), to 1.2 s
-    assert len(got["/vibration/signal"]) == 1 + 12 + 2
+    # a block at 20 ms (the first tick with samples), at every 0.25 s (vibration_block_s)
+    # and at the window ends that are not also block ends (0.51 s, 1.01 s: the twin
+    # started at 10 ms), to 1.2 s
+    assert len(got["/vibration/signal"]) == 1 + 4 + 2
     assert len(got["/vibration/residual"]) == 2 and len(got["/vibration/orders"]) == 2
     # flagged live: the machine's planet-pass sidebands exceed the prediction
     statuses = _vibration_statuses(live)
