@@ -174,63 +174,47 @@ def sideband_families(
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"reassoc"})
 def _interpolate(x, pos, table, k, out):
     """out[c, g] = Σ_i x[c, b + i] w_i(pos[g] - b), b = floor(pos[g]), i = -k+1..k, with
-    the weights linearly interpolated in the polyphase ``table`` (indices clipped).
+    the weights linearly interpolated between two rows of the polyphase ``table``
+    (indices clipped).
 
-    The same sums to the bit as one point at a time (:func:`_interpolate_direct`), in
-    two passes: the products of four grid points (a loop the compiler vectorises), then
-    their four sums side by side, each in the order i = 0, 1, ... (four independent
-    chains of additions instead of one, whose latency bounded the direct loop)."""
+    As two dot products with the table's neighbouring rows, mixed once per point:
+    ``(1 - r) Σ x t0 + r Σ x t1`` is the same sum as ``Σ x ((1 - r) t0 + r t1)`` (the
+    reference, :func:`_interpolate_direct`, within 1e-15 of the values), two fused
+    products a tap instead of four operations, and the sums may be reassociated, which
+    lets the compiler vectorise them (measured: 256 -> 145 ns per point of 512 taps).
+    """
     n = x.shape[1]
     m = pos.shape[0]
     taps = 2 * k
     phases = table.shape[0] - 1
-    prod = np.empty((4, taps))
-    g = 0
-    while g < m:
-        lanes = min(4, m - g)
-        for c in range(x.shape[0]):
-            xc = x[c]
-            for u in range(4):
-                gu = g + u if u < lanes else g + lanes - 1  # spare lanes repeat the last
-                b = int(math.floor(pos[gu]))
-                ph = (pos[gu] - b) * phases
-                p0 = int(ph)
-                if p0 >= phases:
-                    p0 = phases - 1
-                r = ph - p0
-                s = 1.0 - r
-                t0 = table[p0]
-                t1 = table[p0 + 1]
-                pu = prod[u]
-                j0 = b - k + 1
-                if j0 >= 0 and j0 + taps <= n:
-                    xs = xc[j0 : j0 + taps]
-                    for i in range(taps):
-                        pu[i] = xs[i] * (t0[i] * s + t1[i] * r)
-                else:
-                    for i in range(taps):
-                        pu[i] = xc[_clip(j0 + i, n)] * (t0[i] * s + t1[i] * r)
+    for c in range(x.shape[0]):
+        xc = x[c]
+        for g in range(m):
+            b = int(math.floor(pos[g]))
+            ph = (pos[g] - b) * phases
+            p0 = int(ph)
+            if p0 >= phases:
+                p0 = phases - 1
+            r = ph - p0
+            t0 = table[p0]
+            t1 = table[p0 + 1]
+            j0 = b - k + 1
             a0 = 0.0
             a1 = 0.0
-            a2 = 0.0
-            a3 = 0.0
-            p0_, p1_, p2_, p3_ = prod[0], prod[1], prod[2], prod[3]
-            for i in range(taps):
-                a0 += p0_[i]
-                a1 += p1_[i]
-                a2 += p2_[i]
-                a3 += p3_[i]
-            out[c, g] = a0
-            if lanes > 1:
-                out[c, g + 1] = a1
-            if lanes > 2:
-                out[c, g + 2] = a2
-            if lanes > 3:
-                out[c, g + 3] = a3
-        g += lanes
+            if j0 >= 0 and j0 + taps <= n:
+                xs = xc[j0 : j0 + taps]
+                for i in range(taps):
+                    a0 += xs[i] * t0[i]
+                    a1 += xs[i] * t1[i]
+            else:
+                for i in range(taps):
+                    v = xc[_clip(j0 + i, n)]
+                    a0 += v * t0[i]
+                    a1 += v * t1[i]
+            out[c, g] = a0 * (1.0 - r) + a1 * r
 
 
 @njit(cache=True)

@@ -111,10 +111,11 @@ def test_tracker_refuses_mismatched_input():
     assert np.isnan(tr.average()).all()  # nothing averaged yet
 
 
-def test_interpolator_lanes_are_the_direct_sums_to_the_bit():
-    # the interpolator sums four grid points side by side; each sum must stay the
-    # one-point-at-a-time sum in the same order (live = replay to the bit), also for a
-    # count of points that is not a multiple of 4 and kernels clipped at both ends
+def test_interpolator_is_the_direct_sum_up_to_rounding():
+    # the interpolator takes two dot products with the table's neighbouring rows and
+    # mixes them once; it must be the direct sum with interpolated weights to rounding,
+    # also for kernels clipped at both ends (and each point's value must not depend on
+    # the other points: the same point alone gives the same value to the bit)
     rng = np.random.default_rng(7)
     for channels, n, k, count in ((1, 4000, 171, 1001), (3, 600, 24, 7), (2, 300, 40, 3)):
         x = rng.normal(size=(channels, n))
@@ -123,4 +124,8 @@ def test_interpolator_lanes_are_the_direct_sums_to_the_bit():
         fast, direct = np.empty((channels, count)), np.empty((channels, count))
         _interpolate(x, pos, table, k, fast)
         _interpolate_direct(x, pos, table, k, direct)
-        assert np.array_equal(fast, direct)
+        # the same sum regrouped (two dot products mixed once): rounding only
+        assert np.max(np.abs(fast - direct)) <= 1e-13 * np.max(np.abs(x))
+        alone = np.empty((channels, 1))
+        _interpolate(x, pos[count // 2 : count // 2 + 1], table, k, alone)
+        assert np.array_equal(alone[:, 0], fast[:, count // 2])
