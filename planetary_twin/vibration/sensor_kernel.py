@@ -289,34 +289,33 @@ def rows_to_fine(
     return nf, k_first
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"reassoc"})
 def fir_decimate(fine, h, start, step, count, out):
-    """out[:, i] = Σ_m fine[:, start + i step + m] h[m] (h reversed by the caller).
+    """out[:, i] = Σ_m fine[:, start + i step + m] h[m] (h reversed by the caller; values
+    past the end of ``fine`` count as 0).
 
-    Polyphase: the ``step`` phases of ``fine`` are copied apart, then each tap adds
-    ``h[m]`` times a contiguous run of its phase to every output (a loop the compiler
-    vectorises); the sum over ``m`` keeps the order 0, 1, ..., so the result is the
-    direct convolution's to the bit, 2-3 times faster (measured: 0.5 against 1.45 ms
-    per 25 600 outputs of 97 taps).
+    One dot product of the taps with a contiguous run of ``fine`` per output, its sum
+    reassociated so that the compiler vectorises it over the taps (measured: 0.10 ms per
+    6 400 outputs of 97 taps, against 0.18 ms for the polyphase form that adds each tap
+    to every output and 0.45 ms for the direct sum in order; the three agree to 1e-14).
     """
     ntap = h.shape[0]
     n = fine.shape[1]
-    span = count + ntap // step + 1
-    phase = np.empty((step, span))
     for q in range(fine.shape[0]):
-        for p in range(step):
-            for j in range(span):
-                k = start + j * step + p
-                phase[p, j] = fine[q, k] if k < n else 0.0
+        fq = fine[q]
         o = out[q]
         for i in range(count):
-            o[i] = 0.0
-        for m in range(ntap):
-            hm = h[m]
-            src = phase[m % step]
-            d = m // step
-            for i in range(count):
-                o[i] += src[d + i] * hm
+            j0 = start + i * step
+            acc = 0.0
+            if j0 + ntap <= n:
+                seg = fq[j0 : j0 + ntap]
+                for m in range(ntap):
+                    acc += seg[m] * h[m]
+            else:
+                for m in range(ntap):
+                    if j0 + m < n:
+                        acc += fq[j0 + m] * h[m]
+            o[i] = acc
 
 
 @njit(cache=True)

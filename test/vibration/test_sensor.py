@@ -240,3 +240,19 @@ def test_sensor_settings_from_config():
     s2 = settings_from_config(cfg, [90.0, -45.0])
     assert s2.angles == pytest.approx((math.pi / 2, -math.pi / 4))
     assert s2.directions == ("radial", "radial")
+
+
+def test_fir_decimation_is_the_direct_sum():
+    # every step-th output of the convolution with the taps, values past the end of the
+    # fine grid counting as 0 (the last outputs of a block): the plain sum in numpy
+    from planetary_twin.vibration.sensor_kernel import fir_decimate
+
+    rng = np.random.default_rng(11)
+    fine, h = rng.normal(size=(2, 1000)), rng.normal(size=97)
+    start, step, count = 5, 4, 240  # the last outputs reach past the 1000 values
+    out = np.empty((2, count))
+    fir_decimate(fine, h, start, step, count, out)
+    padded = np.concatenate([fine, np.zeros((2, 200))], axis=1)
+    for i in (0, 1, 117, count - 1):
+        j = start + i * step
+        assert out[:, i] == pytest.approx(padded[:, j : j + 97] @ h, rel=1e-13, abs=1e-12)
