@@ -6,7 +6,10 @@ ticks, 1 s windows, the fatigue life attached as in the node) is driven for a fe
 seconds at constant speed and torque, once as the node runs by default and once with
 the vibration hook (``--vibration``: the bundled sensor at 25.6 kHz, predicted only; with
 ``--measured`` also a measured Imu stream at ``--measured-rate``). Runs alternate
-(baseline, vibration, baseline, ...) after a warm-up; the figure per run is the model
+(baseline, vibration, baseline, ...), each after a warm-up to the steady state (the
+synchronous average full: 8 whole order-base revolutions and a window, 11 s of model
+time at 300 rpm; it was 1.2 s before 2026-12-21, which put the first windows' one-off
+costs into the figure); the figure per run is the model
 time over the CPU time of the ticks (``time.process_time``: every listener included, not
 only the stepper's share the node's diagnostics report). Printed per speed: best and
 spread of each, the fall of the real-time factor in per cent (best against best) and
@@ -27,7 +30,7 @@ import time
 
 S = 1_000_000_000
 RPM = math.pi / 30
-#: Ticks (10 ms) before the timed ones: past the first 1 s window and its outputs.
+#: Ticks (10 ms) before the timed ones at least: past the first 1 s window and its outputs.
 WARM_UP_TICKS = 120
 
 
@@ -49,23 +52,35 @@ def _pipeline(rpm: float, torque: float, vibration: bool, measured_rate: float):
     return pipe, hook
 
 
+def warm_up_ticks(model, rpm: float, revolutions: int = 8) -> int:
+    """Ticks until the live vibration is in its steady state: ``revolutions`` whole
+    order-base revolutions in the average (10.2 s at 300 rpm on the default gearbox)
+    plus one window, at least :data:`WARM_UP_TICKS`; the same for both runs of a pair."""
+    from planetary_twin.vibration.sensor import order_base_speed
+
+    w = order_base_speed(model, rpm * RPM)
+    seconds = (revolutions + 1) * 2 * math.pi / w + 1.0 if w > 0 else 0.0
+    return max(WARM_UP_TICKS, int(math.ceil(seconds * 100)))
+
+
 def measure(
     rpm: float, seconds: float, torque: float, vibration: bool, measured_rate: float = 0.0
 ) -> float:
-    """Model seconds per CPU second of ``seconds`` of model time (after WARM_UP_TICKS)."""
+    """Model seconds per CPU second of ``seconds`` of model time (after the warm-up)."""
     import numpy as np
 
     from planetary_twin.twin import messages
 
     pipe, hook = _pipeline(rpm, torque, vibration, measured_rate)
-    # compilation, the first window and the tracker's first batches (one-off costs a
-    # twin that runs for hours does not see) stay out of the figure
-    for k in range(2, 2 + WARM_UP_TICKS):
+    # compilation, the first windows and the filling of the synchronous average (one-off
+    # costs a twin that runs for hours does not see) stay out of the figure
+    warm_up = warm_up_ticks(pipe.model, rpm)
+    for k in range(2, 2 + warm_up):
         pipe.tick(k * S // 100)
     rng = np.random.default_rng(0)
     per_tick = int(round(measured_rate / 100))
     cpu = 0.0
-    first = 2 + WARM_UP_TICKS
+    first = 2 + warm_up
     for k in range(first, first + int(round(seconds * 100))):
         t = k * S // 100
         payloads = []
