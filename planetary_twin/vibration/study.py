@@ -77,6 +77,7 @@ def predict(
     revolutions: int = 8,
     progress: Callable[[float], None] | None = None,
     points_per_revolution: int | None = None,
+    profile: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> Prediction:
     """The predicted sensor signal over ``revolutions`` whole base revolutions.
 
@@ -93,6 +94,12 @@ def predict(
         Called with the fraction done (0..1) now and then.
     points_per_revolution : int, optional
         Angle grid; default: a power of two covering 12 mesh orders and the samples.
+    profile : (durations [s], sun speeds [rad/s], sun torques [N m]), optional
+        Inputs held over consecutive intervals after the warm-up (at ``sun_speed``,
+        ``sun_torque``): a measured record's speed history. The record then spans the
+        intervals, whole, and the average holds its last ``revolutions`` whole
+        revolutions; without it the inputs are constant and the record ends once
+        ``revolutions`` whole revolutions are in.
     """
     if model.teeth is None:
         raise ValueError("the vibration study needs tooth geometry (gears: in the config)")
@@ -132,25 +139,43 @@ def predict(
     )
     chunks: list[np.ndarray] = []
     angles: list[np.ndarray] = []
-    guard = 0
-    while tracker.completed < revolutions:
-        st.advance(piece, sun_speed, sun_torque)
-        y = sm.feed(st.record_rows(), sun_speed)
+
+    def advance(interval: float, speed: float, torque: float) -> None:
+        st.advance(interval, speed, torque)
+        y = sm.feed(st.record_rows(), speed)
         a = sm.sample_angles
         if y.shape[1]:
             chunks.append(y)
             angles.append(a)
             tracker.push(y, a)
-        if progress is not None:
-            progress(min(tracker.completed / revolutions, 1.0))
-        guard += 1
-        if guard > 64 * (revolutions + 4) * 16:  # pragma: no cover - a stalled clock
-            raise RuntimeError("the order tracker does not advance")
+
+    if profile is None:
+        guard = 0
+        while tracker.completed < revolutions:
+            advance(piece, sun_speed, sun_torque)
+            if progress is not None:
+                progress(min(tracker.completed / revolutions, 1.0))
+            guard += 1
+            if guard > 64 * (revolutions + 4) * 16:  # pragma: no cover - a stalled clock
+                raise RuntimeError("the order tracker does not advance")
+    else:
+        durations, speeds, torques = (np.asarray(v, dtype=float) for v in profile)
+        for i, (left, speed, torque) in enumerate(zip(durations, speeds, torques)):
+            longest = min(
+                2 * math.pi / order_base_speed(model, speed) / 16,
+                st.time_step(speed) * (RECORD_CAPACITY - 2),
+            )
+            while left > 1e-12:
+                step = min(left, longest)
+                advance(step, float(speed), float(torque))
+                left -= step
+            if progress is not None and i % 100 == 0:
+                progress(i / len(durations))
     samples = np.concatenate(chunks, axis=1)
     ang = np.concatenate(angles)
-    # the record: the samples of the averaged revolutions (about)
+    # the record: the samples of the averaged revolutions (about), or the whole profile
     end = ang[-1]
-    first = end - 2 * math.pi * revolutions
+    first = end - 2 * math.pi * revolutions if profile is None else -math.inf
     keep = ang >= first
     return Prediction(
         model=model,
@@ -322,6 +347,34 @@ def _fault_energy(freq: np.ndarray, amp: np.ndarray, lines: list[dict]) -> float
     return float(sum(v * v / 2.0 for v in vals if math.isfinite(v)))
 
 
+#: Speed spread (max - min) over the mean above which ``compare`` follows the record's
+#: speed instead of predicting at the mean speed (0.5 %: a line at 3 Z_ring moves by
+#: 1.9 orders at 124 teeth, a bin of the whole-record spectrum and more).
+STATIONARY_SPREAD = 0.005
+#: Length of the pieces over which a record's inputs are held [s] (the node's 100 Hz).
+PROFILE_PIECE_S = 0.01
+
+
+def _input_profile(model: Model, record, torque: float) -> tuple:
+    """(durations, sun speeds, sun torques) of a record's inputs, held over pieces of
+    :data:`PROFILE_PIECE_S` (their means; the last piece may be shorter)."""
+    fs = record.sample_rate
+    n = record.speed_rpm.size
+    per = max(int(round(PROFILE_PIECE_S * fs)), 1)
+    edges = np.arange(0, n, per)
+    counts = np.diff(np.append(edges, n))
+    w_in = np.add.reduceat(np.asarray(record.speed_rpm, dtype=float), edges) / counts
+    w_in *= math.pi / 30
+    if record.torque_nm is not None:
+        tq = np.add.reduceat(np.asarray(record.torque_nm, dtype=float), edges) / counts
+    else:
+        tq = np.full(edges.size, float(torque))
+    suns = [input_to_sun(model, float(w), float(t)) for w, t in zip(w_in, tq)]
+    if any(not (w > 0) for w, _ in suns):
+        raise ValueError("the record's speed is not positive throughout")
+    return counts / fs, np.array([w for w, _ in suns]), np.array([t for _, t in suns])
+
+
 def compare_study(
     cfg: GearboxConfig,
     record,
@@ -334,10 +387,12 @@ def compare_study(
 ) -> tuple[dict[str, Any], Prediction, dict[str, Any]]:
     """Measured against predicted: indicators, orders, the residual per sideband family.
 
-    The prediction runs at the record's mean input speed and torque (a stationary
-    record; ``torque`` [N m] when the record has no ``torque_nm``), at the record's
-    sample rate, over as many revolutions as the record holds (its synchronous average
-    over at most ``revolutions``; the whole-record spectra over the same length). A
+    The prediction follows the record's input speed (and its ``torque_nm``, else
+    ``torque`` [N m]) held over 10 ms pieces, as the live twin takes 100 Hz inputs, when
+    the speed varies by more than :data:`STATIONARY_SPREAD` of its mean; else it runs at
+    the mean speed and torque (a stationary record) over as many revolutions as the
+    record holds. Either way at the record's sample rate, the synchronous averages over
+    at most ``revolutions`` and the whole-record spectra over the same length. A
     family's residual is ``10 log10((E_meas + E_floor) / (E_pred + E_floor))`` with
     ``E_floor`` twice the measured noise floor (the median line energy of its spectrum
     times the family's lines; noise against nothing reads +1.8 dB): flagged when its
@@ -352,8 +407,6 @@ def compare_study(
         The ``vibration compare --json`` document, the prediction and the measured
         analysis (``average``, ``samples``, ``angles`` for the figure).
     """
-    from planetary_twin.model.kinematics import input_to_sun as _in
-
     model = build_model(cfg)
     if model.teeth is None:
         raise ValueError("compare needs tooth geometry (gears: in the config)")
@@ -368,9 +421,9 @@ def compare_study(
     else:
         raise ValueError("the record has no torque_nm column: give the torque")
     w_in = rpm * math.pi / 30
-    sun_speed, sun_torque = _in(model, w_in, tq)
+    sun_speed, sun_torque = input_to_sun(model, w_in, tq)
     # measured: the base angle from the measured speed
-    per_input = order_base_speed(model, _in(model, 1.0, 0.0)[0])
+    per_input = order_base_speed(model, input_to_sun(model, 1.0, 0.0)[0])
     w_base = np.asarray(record.speed_rpm, dtype=float) * math.pi / 30 * per_input
     fs = record.sample_rate
     ang = np.concatenate([[0.0], np.cumsum(0.5 * (w_base[1:] + w_base[:-1]) / fs)])
@@ -395,9 +448,16 @@ def compare_study(
         angles=settings.angles[:1],
         directions=settings.directions[:1],
     )
-    # as many revolutions as the record holds, so that both spectra have one resolution
-    pred_revs = max(revs, int(math.ceil(ang[-1] / (2 * math.pi))))
-    pred = predict(model, sun_speed, sun_torque, settings, pred_revs, progress, points)
+    profile = None
+    start = (sun_speed, sun_torque)  # the inputs of the warm-up
+    if float(np.ptp(record.speed_rpm)) > STATIONARY_SPREAD * rpm:
+        profile = _input_profile(model, record, tq)
+        start = (float(profile[1][0]), float(profile[2][0]))
+        pred_revs = revs
+    else:
+        # as many revolutions as the record holds, so that both spectra have one resolution
+        pred_revs = max(revs, int(math.ceil(ang[-1] / (2 * math.pi))))
+    pred = predict(model, *start, settings, pred_revs, progress, points, profile=profile)
     p_avg = pred.average[0]
     orders_m, amps_m = _orders(m_avg, z, full=True)
     orders_p, amps_p = _orders(p_avg, z, full=True)
@@ -477,6 +537,7 @@ def compare_study(
         "rpm": rpm,
         "torque_nm": tq,
         "speed_spread_rpm": float(np.ptp(record.speed_rpm)),
+        "prediction_inputs": "mean" if profile is None else "record",
         "sample_rate_hz": fs,
         "revolutions": revs,
         "sensor_angle_deg": math.degrees(settings.angles[0]),

@@ -241,3 +241,38 @@ def test_position_error_energy_is_the_phasing_sum_of_the_planets():
     # (the linear interpolation between the 13.7 µs steps takes 0.14 % off at 2Z)
     np.testing.assert_allclose(path[orders], direct, rtol=0.003)
     assert direct[0] > 0.4 * direct[1]  # order 122 carries half the mesh line
+
+
+def test_compare_follows_a_record_whose_speed_varies(tmp_path, monkeypatch):
+    # a run-up from 185 to 215 rpm (±7.5 % about 200 rpm) in 10 ms steps, as a node's
+    # 100 Hz inputs, measured with 5 % noise on a healthy twin: the compare follows the
+    # record's speed and its mesh families agree to noise (measured: 0.01-0.04 dB); a
+    # prediction at the mean speed misses the response's change over the run-up (the
+    # order tracking keeps the lines in place either way; measured: 0.58 dB on mesh 1)
+    cfg = load_config("default")
+    model = build_model(cfg)
+    piece, seconds = 0.01, 11.0
+    rpm = np.linspace(185.0, 215.0, int(seconds / piece))
+    suns = np.array([input_to_sun(model, r * math.pi / 30, 500.0) for r in rpm])
+    settings = settings_from_config(cfg)
+    profile = (np.full(rpm.size, piece), suns[:, 0], suns[:, 1])
+    pred = predict(model, suns[0, 0], suns[0, 1], settings, revolutions=3, profile=profile)
+    x = pred.samples[0]
+    assert x.size / pred.sample_rate == pytest.approx(seconds, abs=0.01)  # the whole profile
+    noisy = x + np.random.default_rng(1).normal(0.0, 0.05 * np.sqrt(np.mean(x * x)), x.size)
+    at_sample = rpm[
+        np.minimum((np.arange(x.size) / pred.sample_rate / piece).astype(int), rpm.size - 1)
+    ]
+    path = write_record_csv(tmp_path / "runup.csv", noisy, pred.sample_rate, at_sample, 500.0)
+    followed, _, _ = compare_study(cfg, read_record(path), revolutions=3)
+    assert followed["prediction_inputs"] == "record"
+    assert followed["speed_spread_rpm"] == pytest.approx(30.0, abs=0.2)
+    assert not followed["flagged"], followed["summary"]
+    mesh = {f["family"]: f["residual_db"] for f in followed["families"] if f["harmonic"]}
+    assert all(abs(r) < 0.2 for r in mesh.values()), mesh
+    # the same record against a prediction at its mean speed: further off
+    monkeypatch.setattr("planetary_twin.vibration.study.STATIONARY_SPREAD", math.inf)
+    mean, _, _ = compare_study(cfg, read_record(path), revolutions=3)
+    assert mean["prediction_inputs"] == "mean"
+    off = {f["family"]: f["residual_db"] for f in mean["families"] if f["harmonic"]}
+    assert abs(off["mesh 1"]) > 0.3 and abs(off["mesh 1"]) > 5 * abs(mesh["mesh 1"]), off
