@@ -42,7 +42,7 @@ def config_limits(cfg, default: tuple[float, float] = DEFAULT_LIMITS) -> tuple[f
 REFUSAL_KINDS = ("non_finite", "negative", "too_large", "out_of_order")
 
 
-@dataclass
+@dataclass(frozen=True)
 class Verdict:
     """Outcome of checking one sample.
 
@@ -63,6 +63,10 @@ class Verdict:
     kind: str | None = None
     first_of_kind: bool = False
     reason: str = ""
+
+
+#: The verdict of every accepted sample (one object: it is read, never changed).
+ACCEPTED = Verdict(True)
 
 
 @dataclass
@@ -106,12 +110,20 @@ class InputMonitor:
         Verdict
             Whether the sample is accepted and, if not, why.
         """
-        kind, reason = self._classify(value, t_ns)
+        if (
+            value.__class__ is float  # the common case, checked without _classify's strings
+            and 0.0 <= value <= self.max_value  # False for NaN
+            and value != math.inf
+            and (self.last_time_ns is None or t_ns >= self.last_time_ns)
+        ):
+            kind = None
+        else:
+            kind, reason = self._classify(value, t_ns)
         if kind is None:
             self.accepted += 1
             self.last_value = float(value)
             self.last_time_ns = int(t_ns)
-            return Verdict(True)
+            return ACCEPTED
         self.refused[kind] += 1
         first = kind not in self._logged
         self._logged.add(kind)

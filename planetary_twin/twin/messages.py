@@ -491,18 +491,34 @@ class JointStateLayout:
     def encode(self, stamp_ns: int, position, velocity, effort) -> bytes:
         """The CDR payload (:func:`encode_joint_state` for these names and arrays)."""
         n = len(self.names)
-        arrays = [np.asarray(a, dtype="<f8").reshape(-1) for a in (position, velocity, effort)]
-        if any(a.size != n for a in arrays):  # another layout: the general encoder
-            p, v, e = arrays
+        arrays = (position, velocity, effort)
+        for a in arrays:  # numpy float64 arrays of n values (every tick): their bytes
+            if a.__class__ is not np.ndarray or a.dtype != _F8 or a.size != n:
+                return self._encode_any(stamp_ns, arrays)
+        buf = bytearray(self._template)
+        struct.pack_into("<iI", buf, 4, *split_ns(stamp_ns))
+        at_p, at_v, at_e = self._offsets
+        buf[at_p : at_p + 8 * n] = position.tobytes()  # C order, as reshape(-1) has it
+        buf[at_v : at_v + 8 * n] = velocity.tobytes()
+        buf[at_e : at_e + 8 * n] = effort.tobytes()
+        return bytes(buf)
+
+    def _encode_any(self, stamp_ns: int, arrays: tuple) -> bytes:
+        """:meth:`encode` of any array-likes (lists, other dtypes, other lengths)."""
+        n = len(self.names)
+        flat = [np.asarray(a, dtype="<f8").reshape(-1) for a in arrays]
+        if any(a.size != n for a in flat):  # another layout: the general encoder
+            p, v, e = flat
             return encode_joint_state(stamp_ns, self.names, p, v, e, frame_id=self.frame_id)
         buf = bytearray(self._template)
         buf[4:12] = struct.pack("<iI", *split_ns(stamp_ns))
-        for at, a in zip(self._offsets, arrays):
+        for at, a in zip(self._offsets, flat):
             buf[at : at + 8 * n] = a.tobytes()
         return bytes(buf)
 
 
 _MESH_LAYOUTS: dict[tuple, JointStateLayout] = {}
+_F8 = np.dtype("<f8")
 
 
 # -- twin outputs ------------------------------------------------------------------------

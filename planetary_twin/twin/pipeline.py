@@ -295,6 +295,7 @@ class TwinPipeline:
         #: Outputs produced so far, per key.
         self.produced = dict.fromkeys(OUTPUT_KEYS, 0)
         self._pending: deque = deque()
+        self._period_ns = int(round(1e9 / s.output_rate_hz))
         self._last_tick_ns: int | None = None
         self._last_window: WindowOutput | None = None
         self._last_diag_ns: int | None = None
@@ -327,8 +328,8 @@ class TwinPipeline:
 
     @property
     def period_ns(self) -> int:
-        """Output period [ns]."""
-        return int(round(1e9 / self.settings.output_rate_hz))
+        """Output period [ns] (of the settings' rate; kept current by :meth:`update`)."""
+        return self._period_ns
 
     def update(self, **changes: Any) -> None:
         """Change settings at run time (window, rate, limits, thresholds).
@@ -341,6 +342,7 @@ class TwinPipeline:
                 raise AttributeError(f"no setting {key!r}")
             setattr(s, key, value)
         s.__post_init__()
+        self._period_ns = int(round(1e9 / s.output_rate_hz))
         self.runner.set_window(s.statistics_window_s)
         for group in (self.monitors, self._applied):
             group[SPEED].max_value = s.max_speed_rad_s
@@ -516,15 +518,25 @@ class TwinPipeline:
         return self._last_tick_ns
 
     def next_tick_ns(self, now_ns: int) -> int | None:
-        """The earliest output tick due at ``now_ns`` on the driving clock, or None."""
-        due = self._due(int(now_ns))
-        return due[0] if due else None
+        """The earliest output tick due at ``now_ns`` on the driving clock, or None
+        (the first of :meth:`_due`, without the list: the replay asks at every sample)."""
+        now_ns = int(now_ns)
+        if now_ns <= 0:
+            return None
+        p = self._period_ns
+        last_k = min(now_ns, messages.STAMP_MAX_NS) // p
+        if self._last_tick_ns is None:
+            return last_k * p if last_k > 0 else None
+        first_k = self._last_tick_ns // p + 1
+        if first_k > last_k:
+            return None
+        return max(first_k, last_k - MAX_CATCH_UP_TICKS + 1) * p
 
     def _due(self, now_ns: int) -> list[int]:
         if now_ns <= 0:  # a sim-time clock that has not started
             return []
         now_ns = min(now_ns, messages.STAMP_MAX_NS)  # no tick a header cannot stamp
-        p = self.period_ns
+        p = self._period_ns
         last_k = now_ns // p
         if self._last_tick_ns is None:
             return [last_k * p] if last_k > 0 else []
@@ -574,7 +586,8 @@ class TwinPipeline:
         self._last_tick_ns = t_ns
         # evidence for the advance to t_ns: every input fresh (accepted within the
         # staleness timeout); a window listener may refuse to age the machine otherwise
-        self.inputs_fresh = not any(mon.is_stale(t_ns) for mon in self._applied.values())
+        applied = self._applied
+        self.inputs_fresh = not (applied[SPEED].is_stale(t_ns) or applied[TORQUE].is_stale(t_ns))
         failed_before = self.runner.counters.step_listener_failures
         res = self.runner.advance_to(t_ns, budget_s=budget_s)
         self._log_step_listener_failures(failed_before)

@@ -29,7 +29,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -54,9 +54,10 @@ MAX_HELD_S = 10.0
 RECORD_CAPACITY = 16384
 
 
-@dataclass(frozen=True)
-class StepRows:
+class StepRows(NamedTuple):
     """The recorded steps of one piece of an advance, as each step listener gets them.
+
+    A named tuple (read-only, made at every advance: cheaper than a frozen dataclass).
 
     Attributes
     ----------
@@ -234,6 +235,7 @@ class TwinRunner:
         self.origin_ns: int | None = None
         self._queue: deque = deque()
         self._cost = 0.0  # wall seconds per model second (moving average)
+        self._max_held_ns = int(MAX_HELD_S * 1e9)
         self.restart()
         self.counters.restarts = 0
 
@@ -341,20 +343,27 @@ class TwinRunner:
         self._progressed = False
         if budget_s is not None:
             self._skip_if_needed(t_ns, budget_s)
-        while self._queue and self._queue[0][0] <= t_ns:
-            s_ns, channel, value = self._queue.popleft()
-            self._skip_long_hold(s_ns)
+        queue, held_ns = self._queue, self._max_held_ns
+        while queue and queue[0][0] <= t_ns:
+            s_ns, channel, value = queue.popleft()
+            if s_ns - self._t_ns > held_ns:
+                self._skip_long_hold(s_ns)
             if s_ns > self._t_ns and not self._simulate(s_ns):
                 return self._fail(t_ns)
             self._value[channel] = value
-        self._skip_long_hold(t_ns)
+        if t_ns - self._t_ns > held_ns:
+            self._skip_long_hold(t_ns)
         if t_ns > self._t_ns and not self._simulate(t_ns):
             return self._fail(t_ns)
         snap = self.stepper.snapshot()
         if not _finite(snap.force, snap.deflection, snap.deflection_rate):
             return self._fail(t_ns, "non-finite snapshot")
         self.counters.ticks += 1
-        return TickOutput(t_ns, snap, self._close_window_if_due(t_ns))
+        start = self._win_start_ns  # a window closes when it is due
+        window = (
+            None if start is None or t_ns - start < self.window_ns else self._close_window(t_ns)
+        )
+        return TickOutput(t_ns, snap, window)
 
     def _consume_until_start(self, t_ns: int) -> None:
         while self._queue and self._queue[0][0] <= t_ns:
@@ -398,7 +407,7 @@ class TwinRunner:
         """Simulate at most :data:`MAX_HELD_S` of one held input: a longer silence (a gap
         in a bag, a clock that jumps ahead) is skipped up to that much before ``to_ns``
         and counted as lag. It depends on the stamps alone, so live equals replay."""
-        keep_ns = int(MAX_HELD_S * 1e9)
+        keep_ns = self._max_held_ns
         if to_ns - self._now_ns <= keep_ns:
             return
         lag_s = (to_ns - keep_ns - self._now_ns) * 1e-9
@@ -422,11 +431,14 @@ class TwinRunner:
         speed, torque = self._value[SPEED], self._value[TORQUE]
         assert speed is not None and torque is not None  # the runner starts with both
         dt_ns = self._step_ns(speed)
-        t0 = self._clock()
+        clock = self._clock
+        t0 = clock()
         start_ns = a_ns = self._now_ns
         while a_ns < to_ns:
             slice_ns = None if dt_ns is None else max(1, int(self._slice_steps * dt_ns))
-            if self._interrupted():
+            if (self.should_stop is not None or self._deadline is not None) and (
+                self._interrupted()
+            ):
                 lag_s = (to_ns - a_ns) * 1e-9
                 self.counters.lag_s += lag_s
                 self.counters.interrupted += 1
@@ -434,7 +446,7 @@ class TwinRunner:
                 self._break_time_line(to_ns - a_ns)
                 break
             b_ns = to_ns if slice_ns is None else min(to_ns, a_ns + slice_ns)
-            started = self._clock()
+            started = clock()
             try:
                 self._advance((b_ns - a_ns) * 1e-9, speed, torque)
             except Exception as exc:  # StepperError, or anything a failing model raises
@@ -442,7 +454,7 @@ class TwinRunner:
                     self.stepper.status = "failed"
                     self.stepper.message = f"{type(exc).__name__}: {exc}"
             if dt_ns is not None:
-                per_step = (self._clock() - started) / max((b_ns - a_ns) / dt_ns, 1.0)
+                per_step = (clock() - started) / max((b_ns - a_ns) / dt_ns, 1.0)
                 self._slice_steps = float(
                     min(SLICE_STEPS, max(1.0, SLICE_TARGET_S / per_step))
                     if per_step > 0
@@ -452,7 +464,7 @@ class TwinRunner:
             self._progressed = True
             if self.stepper.status == "failed":
                 break
-        spent = self._clock() - t0
+        spent = clock() - t0
         interval_s = (a_ns - start_ns) * 1e-9
         self._t_ns = to_ns
         self.counters.model_s += interval_s
@@ -482,7 +494,7 @@ class TwinRunner:
             t0 = st.t
             st.advance(step, speed, torque)
             rows = st.record_rows()  # a view, no copy; valid until the next advance
-            if rows.shape[0]:
+            if len(rows):
                 feed = StepRows(rows, speed, torque, t0, origin, self.epoch)
                 for listener in self.step_listeners:
                     try:
@@ -537,12 +549,6 @@ class TwinRunner:
             return None
         return self._close_window(self._t_ns)
 
-    def _close_window_if_due(self, t_ns: int) -> WindowOutput | None:
-        start = self._win_start_ns
-        if start is None or t_ns - start < self.window_ns:
-            return None
-        return self._close_window(t_ns)
-
     def _close_window(self, t_ns: int) -> WindowOutput:
         start = self._win_start_ns
         if start is None:  # not reached: both callers check that a window is open
@@ -562,4 +568,18 @@ class TwinRunner:
 
 
 def _finite(*arrays) -> bool:
+    """True when every value of the arrays is finite.
+
+    The sum of their values is finite only when each value is (a NaN or an infinity
+    makes it non-finite), so a finite sum answers at once; a non-finite one (a
+    non-finite value, or finite values whose sum overflows) is checked value by value.
+    """
+    try:
+        total = 0.0
+        for a in arrays:
+            total += sum(a.tolist())
+        if math.isfinite(total):
+            return True
+    except (AttributeError, TypeError):  # not numpy arrays of numbers: the check below
+        pass
     return bool(np.isfinite(np.concatenate(arrays)).all())

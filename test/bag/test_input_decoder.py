@@ -100,3 +100,40 @@ def test_formats_that_cannot_work_are_one_line_naming_the_parameter():
         with pytest.raises(InputFormatError) as err:
             InputDecoder("speed", fmt, prefix="input_")
         assert text in str(err.value) and "\n" not in str(err.value), (fmt, str(err.value))
+
+
+def test_float64_fast_path_reads_what_rosbags_reads():
+    """The replay reads std_msgs/Float64 inputs by struct (InputDecoder.float64_value),
+    not through rosbags' message objects: for every payload, of any length and either
+    byte order, the value is value_of(rosbags' deserialization), NaN where rosbags
+    refuses the bytes (fewer than 12, more than 15, an encapsulation other than CDR)."""
+    import struct
+
+    from planetary_twin.bag.input_decoder import FLOAT64
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for unit in ("rad/s", "rpm"):
+        dec = InputDecoder("speed", InputFormat(FLOAT64, unit=unit))
+        assert dec.reads_float64
+        payloads = []
+        for value in (1.25, -0.0, 5e-324, 1e300, math.inf, math.nan):
+            for head in (b"\x00\x01\x00\x00", b"\x00\x00\x00\x00", b"\x00\x01\x01\x02"):
+                body = struct.pack("<d" if head[1] else ">d", value)
+                for tail in range(0, 6):
+                    payloads.append(head + body + bytes(tail))
+                payloads.append(head + body[:5])
+            payloads.append(b"\x01\x00\x00\x00" + struct.pack("<d", value))
+            payloads.append(b"\x00\x02\x00\x00" + struct.pack("<d", value))
+        payloads += [b"", b"\x00", b"\x00\x01\x00\x00"]
+        for raw in payloads:
+            try:
+                msg = store.deserialize_cdr(raw, FLOAT64)
+            except Exception:
+                msg = None
+            want = dec.value_of(msg)[0]
+            got = dec.float64_value(raw)
+            assert (math.isnan(got) and math.isnan(want)) or (
+                got == want and math.copysign(1.0, got) == math.copysign(1.0, want)
+            ), (raw, got, want)
+            assert dec.float64_value(memoryview(raw)) == got or math.isnan(got)
+    assert not InputDecoder("speed", InputFormat(FLOAT64, field="data")).reads_float64

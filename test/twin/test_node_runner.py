@@ -178,3 +178,19 @@ def test_input_monitor_counts_each_kind_and_flags_the_first():
     assert not m.is_stale(10 + 400 * MS) and m.is_stale(10 + 600 * MS)
     m.restart()
     assert m.is_stale(0) and m.age_s(0) is None
+
+
+def test_snapshot_check_sees_every_non_finite_value_and_no_other():
+    """runner._finite answers from the sum of the values when it is finite; a sum that
+    overflows (finite values near the float limit) is checked value by value."""
+    from planetary_twin.twin.runner import _finite
+
+    big = np.full(4, 1e308)
+    assert _finite(np.zeros(3), np.ones(2), np.arange(4.0))
+    assert _finite(big, big, -big)  # the sums overflow, every value is finite
+    for bad in (np.nan, np.inf, -np.inf):
+        for k in range(3):
+            arrays = [np.ones(3), np.ones(3), np.ones(3)]
+            arrays[k][1] = bad
+            assert not _finite(*arrays)
+    assert not _finite(np.array([np.inf, -np.inf]), np.zeros(1), np.zeros(1))  # inf - inf
