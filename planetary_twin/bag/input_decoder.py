@@ -79,8 +79,6 @@ LIVE_TYPES = (
     "geometry_msgs/msg/Wrench",
 )
 _HEADER = "std_msgs/msg/Header"
-_LE_F64 = struct.Struct("<d")
-_BE_F64 = struct.Struct(">d")
 _SEGMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[-?\d+\])*)$")
 _INDEX = re.compile(r"\[(-?\d+)\]")
 
@@ -317,25 +315,6 @@ class InputDecoder:
             if stamp is not None and stamp <= 0:
                 stamp = None  # a driver that leaves the stamp unset
         return value * self.factor, stamp
-
-    @property
-    def reads_float64(self) -> bool:
-        """True for a ``std_msgs/Float64`` input without a field or joint: its messages
-        can be read by :meth:`float64_value` without a type store."""
-        return self._fast
-
-    def float64_value(self, raw: bytes | memoryview) -> float:
-        """The value in SI of a ``std_msgs/Float64`` CDR payload, as :meth:`value_of`
-        gives it for rosbags' deserialization of ``raw``, without deserializing: NaN
-        where rosbags refuses the bytes (an encapsulation other than plain CDR, fewer
-        than 12 bytes, or more than 3 bytes after the value).
-
-        Only for a format that :attr:`reads_float64`.
-        """
-        n = len(raw)
-        if n < 12 or n > 15 or raw[0] != 0 or raw[1] not in (0, 1):
-            return math.nan
-        return (_LE_F64 if raw[1] else _BE_F64).unpack_from(raw, 4)[0] * self.factor
 
     def decode(self, cdr: bytes) -> tuple[float, int | None]:
         """``(value_si, stamp_ns)`` of a ROS 2 CDR payload.

@@ -33,7 +33,6 @@ from typing import Any
 
 from planetary_twin.bag.cdr import encode_float64
 from planetary_twin.bag.input_decoder import (
-    FLOAT64,
     SCALAR_TYPES,
     SPEED,
     SPEED_UNITS,
@@ -318,23 +317,8 @@ class BagInputs:
         if self._reader is None:
             raise BagError("the bag is not open")
         reader = self._reader
-        fast = self._float64_connections()
         try:
             for conn, t_ns, raw in reader.messages(connections=self._connections):
-                float64_routes = fast.get(id(conn))
-                if float64_routes:  # std_msgs/Float64 read by struct, as rosbags reads it
-                    for channel, f64 in float64_routes:
-                        value = f64.float64_value(raw)
-                        self.counts[channel] += 1
-                        yield (
-                            t_ns,
-                            channel,
-                            value,
-                            TWIN_TOPICS[channel],
-                            encode_float64(value),
-                            None,
-                        )
-                    continue
                 routes = self._routes[id(conn)]
                 if routes[0][0] is None:  # a raw topic: the CDR payload as recorded
                     yield (t_ns, RAW, math.nan, conn.topic, self._cdr(conn, raw), None)
@@ -361,32 +345,6 @@ class BagInputs:
         except Exception as exc:
             text = " ".join(str(exc).split()) or type(exc).__name__
             raise BagError(f"cannot read {self.path}: {text}") from None
-
-    def _float64_connections(self) -> dict[int, list[tuple[str, InputDecoder]]]:
-        """The routes (channel, decoder) of each connection (by id) whose every route
-        reads a ``std_msgs/Float64`` value without a field, in a ROS 2 bag whose Float64
-        is the standard one: their values are read by
-        :meth:`InputDecoder.float64_value` (the same numbers as rosbags' deserialization
-        and :meth:`InputDecoder.value_of`, without building a message object: most of
-        the cost of reading a bag)."""
-        reader = self._reader
-        if reader is None or not getattr(reader, "is2", True):
-            return {}
-        standard = jazzy_typestore().fielddefs.get(FLOAT64)
-        if reader.typestore.fielddefs.get(FLOAT64) != standard:
-            return {}
-        out = {}
-        for c in self._connections:
-            if c.msgtype != FLOAT64:
-                continue
-            routes = [
-                (spec.channel, decoder)
-                for spec, decoder in self._routes[id(c)]
-                if spec is not None and decoder is not None and decoder.reads_float64
-            ]
-            if routes and len(routes) == len(self._routes[id(c)]):
-                out[id(c)] = routes
-        return out
 
     def _cdr(self, conn: Any, raw: bytes) -> bytes:
         """A raw topic's message as CDR (ROS 1 bags: converted; ROS 2: as recorded)."""
