@@ -208,10 +208,20 @@ class SimTimeRun:
         spin_until(self.executor, caught_up, timeout_s=5.0)
 
 
-def make_context():
-    """A fresh, initialised rclpy context on the test domain."""
+def own_domain(offset: int) -> int:
+    """A ROS domain id of a test's own, ``offset`` (1..100) from the run's.
+
+    For tests that start a node process: Fast DDS numbers its shared-memory ports by
+    domain, and a port left by a process the suite killed can swallow a new participant's
+    data (eProsima Fast-DDS issue 5053; seen as a matched node that receives nothing).
+    """
+    return (DOMAIN_ID + offset) % 101 + 1
+
+
+def make_context(domain_id: int | None = None):
+    """A fresh, initialised rclpy context on the test domain (or ``domain_id``)."""
     context = rclpy.Context()
-    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    rclpy.init(context=context, domain_id=DOMAIN_ID if domain_id is None else domain_id)
     return context
 
 

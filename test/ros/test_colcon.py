@@ -21,6 +21,7 @@ from node_harness import (
     Driver,
     make_context,
     make_executor,
+    own_domain,
     remove_new_shm,
     shm_segments,
     spin_until,
@@ -102,6 +103,9 @@ def test_ros2_run_node_starts_publishes_and_stops_on_sigint(workspace):
     assert Path(exe).resolve().is_relative_to(ws.resolve())
 
     before = shm_segments()
+    # a ROS domain of its own (once the node matched here and received nothing)
+    domain = own_domain(60)
+    env = dict(env, ROS_DOMAIN_ID=str(domain))
     node = _in_workspace(
         ws,
         env,
@@ -110,7 +114,7 @@ def test_ros2_run_node_starts_publishes_and_stops_on_sigint(workspace):
         stderr=subprocess.STDOUT,
         text=True,
     )
-    context = make_context()
+    context = make_context(domain)
     windows, first_mesh = 0, None
     try:
         driver = Driver(context)

@@ -205,10 +205,8 @@ def test_node_that_never_comes_up_is_stopped(tmp_path):
 
 
 def _start_demo_process(out: Path):
-    # a ROS domain of its own: Fast DDS numbers its shared-memory ports by domain, and a
-    # port left by a process the suite killed can swallow a new participant's data (eProsima
-    # Fast-DDS issue 5053; twice a matched node here got nothing: "reached t = 0.000 s")
-    domain = (node_harness.DOMAIN_ID + 50) % 101 + 1
+    # a ROS domain of its own (twice a matched node here got nothing: "reached t = 0.000 s")
+    domain = node_harness.own_domain(50)
     env = dict(
         os.environ,
         PYTHONUNBUFFERED="1",

@@ -20,10 +20,10 @@ from pathlib import Path
 import pytest
 import rclpy
 from node_harness import (
-    DOMAIN_ID,
     Driver,
     make_context,
     make_executor,
+    own_domain,
     remove_new_shm,
     shm_segments,
     spin_until,
@@ -79,7 +79,8 @@ def _finished_topics(path: Path) -> set:
 
 def test_three_twins_in_one_process_keep_apart_and_survive_each_other(tmp_path):
     before = shm_segments()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), PYTHONUNBUFFERED="1")
+    domain = own_domain(90)  # its own (node_harness.own_domain)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
     env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")])
     proc = subprocess.Popen(
         [sys.executable, "-m", "planetary_twin.cli", "fleet", "--processes", "1"]
@@ -89,7 +90,7 @@ def test_three_twins_in_one_process_keep_apart_and_survive_each_other(tmp_path):
         stderr=subprocess.STDOUT,
         text=True,
     )
-    context = make_context()
+    context = make_context(domain)
     out = ""
     try:
         drivers = {ns: Driver(context, prefix=f"{ns}/") for ns in TORQUES}

@@ -15,6 +15,7 @@ from node_harness import (
     Driver,
     make_context,
     make_executor,
+    own_domain,
     remove_new_shm,
     shm_segments,
     sim_twins,
@@ -26,12 +27,12 @@ MS = 1_000_000
 T0 = 500 * 1_000_000_000
 
 
-def _env():
+def _env(domain: int = DOMAIN_ID):
     paths = [p or os.getcwd() for p in sys.path] + [str(REPO)]
     env = dict(
         os.environ,
         PYTHONPATH=os.pathsep.join(paths),
-        ROS_DOMAIN_ID=str(DOMAIN_ID),
+        ROS_DOMAIN_ID=str(domain),
         PYTHONUNBUFFERED="1",
     )
     return env
@@ -77,6 +78,7 @@ def _drive_process(context, until, timeout_s=60.0):
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_separate_process_publishes_records_and_finishes_on_signal(tmp_path, sig):
     before = shm_segments()
+    domain = own_domain(70 + int(sig))  # its own, per signal (node_harness.own_domain)
     rec = tmp_path / "twin.mcap"
     proc = subprocess.Popen(
         [
@@ -93,12 +95,12 @@ def test_separate_process_publishes_records_and_finishes_on_signal(tmp_path, sig
             "-p",
             "max_compute_fraction:=1.0",
         ],
-        env=_env(),
+        env=_env(domain),
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
     )
-    context = make_context()
+    context = make_context(domain)
     try:
         driver, ok = _drive_process(context, lambda d: len(d.received["load_sharing"]) >= 3)
         assert ok, "no load_sharing from the node process"

@@ -19,13 +19,15 @@ import threading
 import time
 
 import pytest
+from node_harness import own_domain
 from repo_files import BAG
 
 MESHES = {f"{k}_planet_{j}" for k in ("sun", "ring") for j in range(1, 5)}
 
 
 def _env() -> dict:
-    env = dict(os.environ)
+    # a ROS domain of its own: every process here is a child (node_harness.own_domain)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(own_domain(80)))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     return env
 
