@@ -218,6 +218,31 @@ def _interpolate(x, pos, table, k, out):
 
 
 @njit(cache=True)
+def _grid_positions(a, g0, dg, out):
+    """out[i] = the fractional sample index at which the angle ``a`` (non-decreasing)
+    reaches the grid angle (g0 + i) dg; returns out[-1].
+
+    ``np.interp((g0 + arange(m)) * dg, a, arange(n))`` to the bit (the same search and
+    formula, clamped at both ends), in one walk along both sorted sequences and without
+    the two index arrays of the buffer's length (25 600 samples at 300 rpm) numpy needs.
+    """
+    n = a.shape[0]
+    j = 0
+    for i in range(out.shape[0]):
+        x = float(g0 + i) * dg
+        while j + 1 < n and a[j + 1] <= x:
+            j += 1
+        if x < a[0]:
+            out[i] = 0.0
+        elif j + 1 >= n:
+            out[i] = float(n - 1)
+        else:
+            slope = (float(j + 1) - float(j)) / (a[j + 1] - a[j])
+            out[i] = slope * (x - a[j]) + float(j)
+    return out[out.shape[0] - 1]
+
+
+@njit(cache=True)
 def _clip(j, n):
     """``j`` clipped to the indices 0..n-1."""
     if j < 0:
@@ -385,15 +410,15 @@ class OrderTracker:
         g_end = int(math.floor(self._a[n - 1 - k] / dg))  # k samples after it
         done = 0
         if g_end >= self._g:
-            gs = np.arange(self._g, g_end + 1)
-            pos = np.interp(gs * dg, self._a, np.arange(n, dtype=float))
+            pos = np.empty(g_end + 1 - self._g)
+            _grid_positions(self._a, self._g, dg, pos)
             table = self._table(frac, k)
-            vals = np.empty((self.channels, gs.size))
+            vals = np.empty((self.channels, pos.size))
             _interpolate(np.ascontiguousarray(self._x), pos, table, k, vals)
             done = self._store(self._g, vals)
             self._g = g_end + 1
             # keep what the next grid point's kernel needs
-            next_pos = np.interp(self._g * dg, self._a, np.arange(n, dtype=float))
+            next_pos = _grid_positions(self._a, self._g, dg, np.empty(1))
             drop = max(int(next_pos) - k - 1, 0)
             self._x = self._x[:, drop:]
             self._a = self._a[drop:]

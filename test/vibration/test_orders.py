@@ -129,3 +129,20 @@ def test_interpolator_is_the_direct_sum_up_to_rounding():
         alone = np.empty((channels, 1))
         _interpolate(x, pos[count // 2 : count // 2 + 1], table, k, alone)
         assert np.array_equal(alone[:, 0], fast[:, count // 2])
+
+
+def test_grid_positions_are_numpys_interpolation_to_the_bit():
+    # the tracker's inversion of the angle: np.interp of the grid angles over the sample
+    # angles, with repeated angles (a stop) and grid angles past both ends
+    from planetary_twin.vibration.orders import _grid_positions
+
+    rng = np.random.default_rng(3)
+    a = np.cumsum(rng.uniform(0.0, 2e-3, 5000))
+    a[1000:1010] = a[1000]  # ten samples at one angle
+    dg = 2 * np.pi / 2048
+    g0 = int(a[0] / dg) - 3  # three grid angles before the first sample
+    count = int(a[-1] / dg) - g0 + 4  # and a few after the last
+    out = np.empty(count)
+    last = _grid_positions(a, g0, dg, out)
+    expect = np.interp((g0 + np.arange(count)) * dg, a, np.arange(a.size, dtype=float))
+    assert np.array_equal(out, expect) and last == expect[-1]
