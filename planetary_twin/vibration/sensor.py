@@ -244,9 +244,11 @@ class SensorModel:
         self._path_prev = np.zeros(ns)
         self._sig_prev = np.zeros(ns)
         self._integ = np.zeros(ns)
-        self._scratch = np.zeros((ns, 0))
-        self._fine = np.zeros((ns, 0))
-        self._fine_k0 = 0  # global fine index of _fine[:, 0]
+        # the fine boxes not yet decimated: _buf[:, :_len], the global fine index of
+        # _buf[:, 0] being _fine_k0; the kernel appends in place (no copy per feed)
+        self._buf = np.zeros((ns, 0))
+        self._len = 0
+        self._fine_k0 = 0
         self._fine_started = False
         self._n_next = 0  # next output sample index (t = n / fs)
         self._angle_t = np.zeros(0)  # (t, order-base angle) breakpoints for the samples
@@ -325,8 +327,12 @@ class SensorModel:
         if st[sensor_kernel.ST_ROWS] >= 1:
             lo = min(lo, self._t_hist[0])
         cap = int((t[-1] - lo) / self._dfine) + 16
-        if self._scratch.shape[1] < cap:
-            self._scratch = np.zeros((self.n_sensors, cap))
+        # where the new boxes go: after the ones kept (after the start pad at the start)
+        at = self._len if self._fine_started else self._half
+        if self._buf.shape[1] < at + cap:
+            grown = np.zeros((self.n_sensors, max(at + cap, 2 * self._buf.shape[1])))
+            grown[:, : self._len] = self._buf[:, : self._len]
+            self._buf = grown
         nf, k_first = sensor_kernel.rows_to_fine(
             rows,
             1 if compact else self._col_ring,
@@ -353,20 +359,18 @@ class SensorModel:
             self._integ,
             self._wst,
             self.anchor,
-            self._scratch,
+            self._buf,
+            at,
         )
         if nf < 0:  # pragma: no cover - the capacity above bounds every feed
             raise RuntimeError("sensor model: fine buffer too small (a bug)")
         if nf > 0:
-            fine = self._scratch[:, :nf]
-            if not self._fine_started:
+            if not self._fine_started:  # the first box held back over the FIR's half
                 self._fine_started = True
-                pad = np.repeat(fine[:, :1], self._half, axis=1)
-                self._fine = np.concatenate([pad, fine], axis=1)
+                self._buf[:, : self._half] = self._buf[:, self._half : self._half + 1]
                 self._fine_k0 = k_first - self._half
                 self._n_next = -(-k_first // self._L)  # ceil
-            else:
-                self._fine = np.concatenate([self._fine, fine], axis=1)
+            self._len = at + nf
         return self._decimate()
 
     @property
@@ -389,16 +393,16 @@ class SensorModel:
         L, half = self._L, self._half
         empty = np.zeros((self.n_sensors, 0))
         self._set_angles(None)
-        if self._fine.shape[1] == 0:
+        if self._len == 0:
             return empty
-        last_k = self._fine_k0 + self._fine.shape[1] - 1
+        last_k = self._fine_k0 + self._len - 1
         n_last = (last_k - half) // L  # last output whose taps are all there
         count = n_last - self._n_next + 1
         if count <= 0:
             return empty
         start = self._n_next * L - half - self._fine_k0
         out = np.empty((self.n_sensors, count))
-        sensor_kernel.fir_decimate(self._fine, self._h_rev, start, L, count, out)
+        sensor_kernel.fir_decimate(self._buf, self._len, self._h_rev, start, L, count, out)
         # the samples' angles are interpolated when read (the live hook integrates its
         # own angle and never reads them: 2 560 interpolations a block saved)
         self._set_angles((self._n_next, count, self._angle_t, self._angle_v))
@@ -407,7 +411,9 @@ class SensorModel:
         # drop what no later output needs
         drop = self._n_next * L - half - self._fine_k0
         if drop > 0:
-            self._fine = self._fine[:, drop:]
+            rest = self._len - drop  # the boxes a later output still needs (< 100)
+            self._buf[:, :rest] = self._buf[:, drop : self._len].copy()
+            self._len = rest
             self._fine_k0 += drop
         j = int(np.searchsorted(self._angle_t, self.next_sample_t)) - 2
         if j > 0:

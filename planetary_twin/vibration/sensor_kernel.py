@@ -100,11 +100,12 @@ def rows_to_fine(
     wst,
     anchor,
     fine,
+    at,
 ):
     """Advance the sensor state over ``rows``; returns (fine values written, first k).
 
-    ``fine`` (n_sensors, capacity) receives the box averages of the step signal over
-    ``[e_{k-1}, e_k]`` for the edges passed, the first of them centred at ``k0 d``
+    ``fine[:, at:]`` (n_sensors, capacity) receives the box averages of the step signal
+    over ``[e_{k-1}, e_k]`` for the edges passed, the first of them centred at ``k0 d``
     (returned as the second value, -1 when none). ``wst`` (n_sensors, n_planets, 3):
     cos, sin of the Hann window's phase and the wrap index it was computed for (NaN:
     none) of every sensor-planet pair. ``anchor``: rows between exact evaluations of
@@ -114,7 +115,7 @@ def rows_to_fine(
     n_rows = rows.shape[0]
     n_pl = psi.shape[0]
     n_s = theta_s.shape[0]
-    nf = 0
+    nf = at  # the next index written in fine (the count is nf - at)
     k_first = -1
     u_now = np.empty(n_s)
     path_now = np.empty(n_s)
@@ -286,13 +287,13 @@ def rows_to_fine(
             st[ST_ROWS] = nr + 1.0
         for q in range(n_s):
             path_prev[q] = path_now[q]
-    return nf, k_first
+    return nf - at, k_first
 
 
 @njit(cache=True, fastmath={"reassoc"})
-def fir_decimate(fine, h, start, step, count, out):
+def fir_decimate(fine, n, h, start, step, count, out):
     """out[:, i] = Σ_m fine[:, start + i step + m] h[m] (h reversed by the caller; values
-    past the end of ``fine`` count as 0).
+    at or past column ``n`` of ``fine`` count as 0).
 
     One dot product of the taps with a contiguous run of ``fine`` per output, its sum
     reassociated so that the compiler vectorises it over the taps (measured: 0.10 ms per
@@ -300,7 +301,6 @@ def fir_decimate(fine, h, start, step, count, out):
     to every output and 0.45 ms for the direct sum in order; the three agree to 1e-14).
     """
     ntap = h.shape[0]
-    n = fine.shape[1]
     for q in range(fine.shape[0]):
         fq = fine[q]
         o = out[q]

@@ -251,7 +251,8 @@ def test_fir_decimation_is_the_direct_sum():
     fine, h = rng.normal(size=(2, 1000)), rng.normal(size=97)
     start, step, count = 5, 4, 240  # the last outputs reach past the 1000 values
     out = np.empty((2, count))
-    fir_decimate(fine, h, start, step, count, out)
+    buffer = np.concatenate([fine, rng.normal(size=(2, 50))], axis=1)  # beyond n: unread
+    fir_decimate(buffer, 1000, h, start, step, count, out)
     padded = np.concatenate([fine, np.zeros((2, 200))], axis=1)
     for i in (0, 1, 117, count - 1):
         j = start + i * step
