@@ -280,7 +280,10 @@ class VibrationHook:
     def on_steps(self, feed: StepRows) -> None:
         """Step listener: keep a copy of the rows; the sensor model runs per block."""
         if feed.epoch != self._epoch:
-            self._new_epoch(feed)
+            if self._epoch is not None and feed.t_start == self._t_reached > 0.0:
+                self._shift_origin(feed)  # a skip: model time goes on, the clock jumped
+            else:
+                self._new_epoch(feed)
         if feed.sun_speed != self._speed_key:  # the model's kinematics, once per speed
             self._speed_key = feed.sun_speed
             self._speed_base = order_base_speed(self.model, feed.sun_speed)
@@ -328,6 +331,19 @@ class VibrationHook:
         self.predicted.reset()
         self.measured.reset()
         self._seg_t, self._seg_a, self._seg_w = [], [], []
+
+    def _shift_origin(self, feed: StepRows) -> None:
+        """The clock skipped ahead while model time stood (a twin that fell behind, a long
+        silence of the inputs): the model's signal goes on, so its analysis does (the
+        synchronous average keeps its revolutions); the block so far closes at the old
+        clock times, later ones start at the new. The measured samples, timed on the
+        clock, start afresh."""
+        self._flush_block()
+        self._epoch = feed.epoch
+        self._origin_ns = int(feed.origin_ns)
+        self.measured.reset()
+        if self.accelerometer is not None:
+            self.accelerometer.restart()
 
     def _flush_block(self) -> None:
         """Close the samples kept into a block and order-track them (and the measured

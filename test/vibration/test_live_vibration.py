@@ -226,3 +226,43 @@ def test_residual_bands_are_named_in_order():
         "mesh_3",
         "sidebands_3",
     )
+
+
+def test_a_skip_of_the_clock_keeps_the_synchronous_average():
+    """A twin that falls behind skips ahead: model time stands while the clock jumps
+    (here a 5 s tick with a 1 ms compute budget). The model's signal goes on, so the
+    4-revolution average (0.65 s at 1 000 rpm: 6.12 carrier revolutions a second) is still
+    full at the next window, 0.5 s after the skip, where a restarted one would hold at
+    most 3 whole revolutions. The signal blocks follow each other sample for sample but
+    for the jumps of the clock, which add up to the time skipped."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    pipe = TwinPipeline(PipelineSettings(statistics_window_s=0.5))
+    hook = attach_vibration(pipe, VibrationSettings(revolutions=4, block_s=0.1))
+    out = []
+
+    def tick(k: int, budget_s: float | None = None) -> None:
+        for name, value in (("speed", 1000 * RPM), ("torque", 500.0)):
+            pipe.on_input(name, k * 10 * MS - MS, messages.encode_float64(value))
+        out.extend((k, key, d) for key, d in pipe.tick(k * 10 * MS, budget_s))
+
+    for k in range(2, 152):  # to 1.51 s: three windows, the average full
+        tick(k)
+    completed = hook.predicted.tracker.completed
+    assert completed >= 4 and hook.predicted.tracker.ready()
+    tick(651, budget_s=1e-3)  # 5 s later, with time for a few ms of model time only
+    skipped = pipe.runner.counters.lag_s
+    assert pipe.runner.counters.skips == 1 and skipped > 4.9
+    first_after = len(out)
+    for k in range(652, 702):  # the next window closes at 7.01 s
+        tick(k)
+    after = [d for k, key, d in out[first_after:] if key == "vibration_orders"]
+    tracker = hook.predicted.tracker
+    assert len(after) == 1 and tracker.ready() and tracker.completed >= completed + 2
+    orders = deserialize_message(after[0], JointState)
+    assert orders.name[124] == "sensor_1/order_124" and orders.effort[124] > 0.1
+    blocks = [vmsg.decode_block(d) for _, key, d in out if key == "vibration_signal"]
+    gaps = [b[0] - (a[0] + a[2].shape[1] * 1e9 / a[1]) for a, b in zip(blocks, blocks[1:])]
+    jumps = [g for g in gaps if abs(g) > 1]
+    assert jumps and min(jumps) > 0 and sum(jumps) == pytest.approx(skipped * 1e9, abs=1e3)
