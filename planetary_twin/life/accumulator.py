@@ -106,6 +106,29 @@ def _close_periods_linear(  # noqa: PLR0913 - a numba kernel: raw arrays in
 
 
 @njit(cache=True)
+def _equal_share_rows(peaks, weight, n, pbuf, pw, start):  # pragma: no cover (numba)
+    """Rows ``start..`` of ``pbuf`` / ``pw``: each row of ``peaks`` with its first and its
+    last ``n`` values replaced by their mean, and its weight.
+
+    The mean is numpy's ``np.add.reduce(row[:n]) / n``: the values added in column
+    order, then one division (test_life_monitor checks the bits against numpy)."""
+    for i in range(peaks.shape[0]):
+        for lo in (0, n):
+            s = peaks[i, lo]
+            for j in range(lo + 1, lo + n):
+                s += peaks[i, j]
+            q = s / n
+            for j in range(lo, lo + n):
+                pbuf[start + i, j] = q
+        pw[start + i] = weight[i]
+
+
+#: Planets up to which :meth:`LifeAccumulator.add_equal_share` computes the means in
+#: its kernel: numpy adds so few values in column order (pairwise summation starts at 8).
+EQUAL_SHARE_KERNEL_MAX_N = 7
+
+
+@njit(cache=True)
 def _count_kernel(  # noqa: PLR0913 - a numba kernel: raw arrays in
     p, w, coef, col_channel, col_weight, curve, y_m, damage, cycles, stress_max, spectrum
 ):  # pragma: no cover (numba)
@@ -560,6 +583,25 @@ class LifeAccumulator:
         self._reserve(k)
         self._pbuf[self._np : self._np + k] = peaks
         self._pw[self._np : self._np + k] = weight
+        self._np += k
+        if self._np >= PENDING_ROWS:
+            self.flush()
+
+    def add_equal_share(self, peaks: np.ndarray, weight: np.ndarray) -> None:
+        """Hold mesh periods at the equal share for the next :meth:`flush`: each row's
+        sun meshes (its first N values) and ring meshes (its last N) replaced by their
+        mean (what :class:`~planetary_twin.life.monitor.LifeMonitor` counts in its
+        reference), without a Python-level numpy call per half."""
+        n = self.n
+        if n > EQUAL_SHARE_KERNEL_MAX_N or peaks.shape[1] != 2 * n:
+            q = np.empty_like(peaks)
+            np.divide(np.add.reduce(peaks[:, :n], axis=1, keepdims=True), n, out=q[:, :n])
+            np.divide(np.add.reduce(peaks[:, n:], axis=1, keepdims=True), n, out=q[:, n:])
+            self.add_pending(q, weight)
+            return
+        k = weight.size
+        self._reserve(k)
+        _equal_share_rows(peaks, weight, n, self._pbuf, self._pw, self._np)
         self._np += k
         if self._np >= PENDING_ROWS:
             self.flush()

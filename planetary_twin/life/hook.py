@@ -97,6 +97,7 @@ class LifeHook:
         rec[:, 1 + nd : 1 + nd + nm] = 1000.0
         tmp = LifeMonitor(model, self.settings.design_life_h)
         tmp.feed(rec[:, 0], rec[:, 1 + nd : 1 + nd + nm], 1000.0)
+        tmp.reference.add_equal_share(np.full((1, nm), 1000.0), np.ones(1))
         tmp.close_window()
 
     # -- windows -----------------------------------------------------------------------

@@ -130,14 +130,10 @@ class LifeMonitor:
         return closed
 
     def _mirror(self, peaks: np.ndarray, weight: np.ndarray) -> None:
-        """The closed mesh periods at the equal share, into the reference."""
-        n = self._n
-        q = np.empty_like(peaks)
-        # ndarray.mean's own sum and division (the same bits), without its Python wrapper:
-        # this runs at every step feed that closes a mesh period
-        np.divide(np.add.reduce(peaks[:, :n], axis=1, keepdims=True), n, out=q[:, :n])
-        np.divide(np.add.reduce(peaks[:, n:], axis=1, keepdims=True), n, out=q[:, n:])
-        self.reference.add_pending(q, weight)
+        """The closed mesh periods at the equal share, into the reference (ndarray.mean's
+        sum and division, the same bits, in one compiled call: this runs at every step
+        feed that closes a mesh period)."""
+        self.reference.add_equal_share(peaks, weight)
 
     def count_static(self, force: np.ndarray, periods: float, hours: float, speed: float):
         """Add ``periods`` mesh periods at quasi-static forces (2N) over ``hours``."""

@@ -55,6 +55,37 @@ def test_equal_share_reference_is_the_errorless_gearbox_quasi_statically():
     assert pen["planet_1/contact"] > 1 > pen["planet_2/contact"]  # planet 1 overloaded
 
 
+def test_equal_share_rows_are_numpys_means_to_the_bit():
+    """The reference's rows (each half of a row replaced by its mean) come from a
+    compiled kernel; they must be numpy's np.add.reduce(half) / n to the last bit, for
+    every planet count it serves and any number of rows; the accumulator's pending rows
+    are then those of the numpy path."""
+    from planetary_twin.life.accumulator import EQUAL_SHARE_KERNEL_MAX_N, _equal_share_rows
+
+    rng = np.random.default_rng(18)
+    for n in range(1, EQUAL_SHARE_KERNEL_MAX_N + 1):
+        for k in (1, 2, 3, 17):
+            peaks = rng.standard_normal((k, 2 * n)) * 10.0 ** rng.integers(-3, 9, (k, 2 * n))
+            weight = rng.integers(1, 4, k).astype(float)
+            want = np.empty_like(peaks)
+            np.divide(np.add.reduce(peaks[:, :n], axis=1, keepdims=True), n, out=want[:, :n])
+            np.divide(np.add.reduce(peaks[:, n:], axis=1, keepdims=True), n, out=want[:, n:])
+            pbuf, pw = np.full((k + 5, 2 * n), np.nan), np.zeros(k + 5)
+            _equal_share_rows(peaks, weight, n, pbuf, pw, 5)
+            assert pbuf[5:].tobytes() == want.tobytes() and np.array_equal(pw[5:], weight)
+            assert np.isnan(pbuf[:5]).all()  # nothing written before start
+    model = build_model(_cfg())
+    a, b = LifeAccumulator(model), LifeAccumulator(model)
+    n = model.n_planets
+    peaks = rng.uniform(1e3, 5e3, (9, 2 * n))
+    q = np.empty_like(peaks)
+    q[:, :n] = peaks[:, :n].mean(axis=1, keepdims=True)
+    q[:, n:] = peaks[:, n:].mean(axis=1, keepdims=True)
+    a.add_equal_share(peaks, np.ones(9))
+    b.add_pending(q, np.ones(9))
+    assert a._pbuf[:9].tobytes() == b._pbuf[:9].tobytes() and a._np == b._np == 9
+
+
 def test_state_roundtrip_refusal_and_topic_layout(tmp_path):
     model = build_model(_cfg())
     path = tmp_path / "life.json"
