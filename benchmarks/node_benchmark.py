@@ -147,7 +147,9 @@ def main(argv=None) -> int:
         help="fatigue life monitoring (life_enabled): on, off, or both (the baseline)",
     )
     args = ap.parse_args(argv)
-    domain = random.SystemRandom().randint(1, 101)
+    # the caller's ROS_DOMAIN_ID when set (engineers sharing a machine each have one),
+    # else a random domain
+    domain = int(os.environ.get("ROS_DOMAIN_ID") or random.SystemRandom().randint(1, 101))
     lifes = {"on": [True], "off": [False], "both": [False, True]}[args.life]
     rows = [
         measure(rpm, args.seconds, args.torque, domain, life) for rpm in args.rpm for life in lifes

@@ -401,6 +401,8 @@ class McapRecorder:
         data: bytes | bytearray | memoryview,
         log_time_ns: int,
         publish_time_ns: int | None = None,
+        *,
+        exact: bool = False,
     ) -> bool:
         """Record one serialized message.
 
@@ -415,6 +417,11 @@ class McapRecorder:
         publish_time_ns : int, optional
             Send time [ns] (``source_timestamp`` of the message info for a received
             message); defaults to ``log_time_ns``.
+        exact : bool
+            The caller vouches that ``data`` is ``bytes`` holding exactly one message of
+            the topic's type with zeroed padding (what the twin's own encoders write):
+            it is not checked against the type (``check_payloads``), which would return
+            it unchanged. Default False: checked.
 
         Returns
         -------
@@ -423,34 +430,64 @@ class McapRecorder:
             :attr:`stats`). Never raises for I/O problems.
         """
         with self._locked():
-            self.stats.received += 1
-            info = self._topics.get(topic)
-            if self._closed or self.error is not None or info is None:
-                self.stats.dropped += 1
-                if info is None and not self._closed and self.error is None:
-                    self._report_once(
-                        ("unknown", topic), f"message on unregistered topic {topic} dropped"
-                    )
-                return False
-            try:
-                log_time = int(log_time_ns)
-                publish_time = log_time if publish_time_ns is None else int(publish_time_ns)
-                if log_time < 0 or publish_time < 0 or log_time >= 2**64:
-                    raise cdr.CdrError(
-                        f"time stamps must be >= 0 ns, got {log_time_ns}, {publish_time_ns}"
-                    )
-                payload = bytes(data) if not isinstance(data, bytes) else data
-                if info.checked:
-                    exact = cdr.exact(payload, info.type_name)
-                    if exact is not payload:
-                        self.stats.trimmed += 1
-                    payload = exact
-            except (cdr.CdrError, TypeError, ValueError, OverflowError) as err:
-                self.stats.dropped += 1
-                self.stats.invalid += 1
-                self._report_once(("invalid", topic), f"invalid record on {topic} dropped: {err}")
-                return False
-            return self._append(info, payload, log_time, publish_time)
+            return self._write(topic, data, log_time_ns, publish_time_ns, exact)
+
+    def write_many(self, records: Iterable[tuple], *, exact: bool = False) -> int:
+        """Record several serialized messages in order, under one taking of the lock.
+
+        Parameters
+        ----------
+        records : iterable of (topic, data, log_time_ns, publish_time_ns or None)
+            As :meth:`write` takes them, one tuple per message.
+        exact : bool
+            As in :meth:`write`, for every record.
+
+        Returns
+        -------
+        int
+            The number of records accepted (the others are counted in :attr:`stats`).
+        """
+        with self._locked():
+            write = self._write
+            return sum(write(t, d, log, pub, exact) for t, d, log, pub in records)
+
+    def _write(
+        self,
+        topic: str,
+        data: bytes | bytearray | memoryview,
+        log_time_ns: int,
+        publish_time_ns: int | None,
+        exact: bool,
+    ) -> bool:
+        """:meth:`write` with the lock held."""
+        self.stats.received += 1
+        info = self._topics.get(topic)
+        if self._closed or self.error is not None or info is None:
+            self.stats.dropped += 1
+            if info is None and not self._closed and self.error is None:
+                self._report_once(
+                    ("unknown", topic), f"message on unregistered topic {topic} dropped"
+                )
+            return False
+        try:
+            log_time = int(log_time_ns)
+            publish_time = log_time if publish_time_ns is None else int(publish_time_ns)
+            if log_time < 0 or publish_time < 0 or log_time >= 2**64:
+                raise cdr.CdrError(
+                    f"time stamps must be >= 0 ns, got {log_time_ns}, {publish_time_ns}"
+                )
+            payload = bytes(data) if not isinstance(data, bytes) else data
+            if info.checked and not exact:
+                trimmed = cdr.exact(payload, info.type_name)
+                if trimmed is not payload:
+                    self.stats.trimmed += 1
+                payload = trimmed
+        except (cdr.CdrError, TypeError, ValueError, OverflowError) as err:
+            self.stats.dropped += 1
+            self.stats.invalid += 1
+            self._report_once(("invalid", topic), f"invalid record on {topic} dropped: {err}")
+            return False
+        return self._append(info, payload, log_time, publish_time)
 
     def flush(self) -> None:
         """Write the chunk in progress now (e.g. from a 1 Hz timer when data is sparse)."""

@@ -96,6 +96,7 @@ class Recording:
         data: bytes,
         log_time_ns: int,
         publish_time_ns: int | None = None,
+        exact: bool = False,
     ) -> None:
         """Record one serialized message (does nothing when not recording).
 
@@ -109,18 +110,47 @@ class Recording:
             CDR payload as published.
         log_time_ns, publish_time_ns : int
             Receive (log) time and send time [ns]; publish time defaults to log time.
+        exact : bool
+            ``data`` is exactly a message of the type (the twin's own encoders): not
+            checked again (:meth:`planetary_twin.bag.recorder.McapRecorder.write`).
         """
         if self._rec is None:
             return
         if topic not in self._topics:
             self.add_topic(topic, type_name)
-        if self._rec.write(topic, data, log_time_ns, publish_time_ns):
+        if self._rec.write(topic, data, log_time_ns, publish_time_ns, exact=exact):
             self.messages += 1
         elif self._rec.error is not None:
-            self._fail(
-                f"recording to {self.path!r} stopped, the twin keeps running: {self._rec.error}"
-            )
-            self._close_quietly()
+            self._stopped()
+
+    def write_many(self, records: list[tuple], exact: bool = False) -> None:
+        """Record several serialized messages in order (the outputs of one tick), under
+        one taking of the recorder's lock (does nothing when not recording).
+
+        Parameters
+        ----------
+        records : list of (topic, type_name, data, log_time_ns, publish_time_ns or None)
+            As :meth:`write` takes them.
+        exact : bool
+            As in :meth:`write`, for every record.
+        """
+        rec = self._rec
+        if rec is None or not records:
+            return
+        for topic, type_name, _, _, _ in records:
+            if topic not in self._topics:
+                self.add_topic(topic, type_name)
+        self.messages += rec.write_many(
+            [(topic, data, log, pub) for topic, _, data, log, pub in records], exact=exact
+        )
+        if rec.error is not None:
+            self._stopped()
+
+    def _stopped(self) -> None:
+        rec = self._rec
+        error = rec.error if rec is not None else None
+        self._fail(f"recording to {self.path!r} stopped, the twin keeps running: {error}")
+        self._close_quietly()
 
     def close(self) -> None:
         """Finish the MCAP file(s) so that they have a summary; safe to call twice."""

@@ -246,11 +246,18 @@ def _replay(
     # the planet loads and adoptions of a calibrated twin's recording (docs/calibration.md)
     feed = calibration_feed(pipe, bag.path, calibration, rec)
 
+    recording = rec.active
+
     def run_ticks(until_ns: int) -> None:
-        """Every output tick due by ``until_ns``, one call each (log_time = its time)."""
+        """Every output tick due by ``until_ns``, one call each (log_time = its time);
+        each tick's outputs recorded together (the twin's encoders: exact payloads)."""
         while (t_ns := pipe.next_tick_ns(until_ns)) is not None:
-            for key, data in pipe.tick(t_ns):
-                rec.write(_RECORDED_AS[key], OUTPUT_TYPES[key], data, t_ns)
+            out = pipe.tick(t_ns)
+            if recording:
+                rec.write_many(
+                    [(_RECORDED_AS[k], OUTPUT_TYPES[k], data, t_ns, None) for k, data in out],
+                    exact=True,
+                )
 
     samples = bag.stamped()
     first = next(samples, None)
@@ -300,7 +307,7 @@ class _Measured:
         if channel == RAW:  # the measured accelerometer, recorded as received
             self.take(rec, topic, data, t_ns)
             return
-        rec.write(topic, messages.FLOAT64, data, t_ns)
+        rec.write(topic, messages.FLOAT64, data, t_ns, exact=True)  # encode_float64's
         # decoded by the reader with the pipeline's InputDecoder class (as the node's
         # on_input); the header stamp is the sample time unless use_receive_time
         pipe.on_value(channel, t_ns, value, stamp)

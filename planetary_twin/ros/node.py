@@ -532,8 +532,18 @@ class TwinNode(Node):
                 * self.compute_share
                 * min(max(since, period), max(period, 0.5))
             )
-        for key, data in self.pipeline.tick(now_ns, budget_s=budget):
-            self._publish(key, data, now_ns)
+        outputs = self.pipeline.tick(now_ns, budget_s=budget)
+        if not self.recording.active:
+            for key, data in outputs:
+                self._publish(key, data, now_ns)
+            return
+        records = []  # recorded together after the tick's publishing: one taking of the lock
+        for key, data in outputs:
+            pub = self._pubs[key]
+            pub.publish(data)
+            self.published[key] += 1
+            records.append((pub.topic_name, OUTPUT_TYPES[key], data, now_ns, None))
+        self.recording.write_many(records, exact=True)  # the twin's encoders: exact
 
     def diagnostic_statuses(self, now_ns: int) -> list:
         """Grade the twin's state now (see planetary_twin.twin.diagnostics.evaluate)."""
@@ -543,7 +553,7 @@ class TwinNode(Node):
         pub = self._pubs[key]
         pub.publish(data)
         self.published[key] += 1
-        self.recording.write(pub.topic_name, OUTPUT_TYPES[key], data, now_ns)
+        self.recording.write(pub.topic_name, OUTPUT_TYPES[key], data, now_ns, exact=True)
 
     def _on_reset_life(self, request, response):
         """std_srvs/Trigger ~/reset_life: the only way to forget the accumulated damage."""

@@ -371,6 +371,43 @@ def test_refused_records_are_counted_not_raised(tmp_path):
     assert len(rosbags_read(tmp_path / "r.mcap")[1]) == 1
 
 
+def test_write_many_and_exact_payloads_write_the_same_file(tmp_path):
+    """A tick's outputs recorded together (write_many) and the twin's own exact payloads
+    written unchecked (exact=True) give the file that one checked write per message
+    gives, byte for byte; a bad record in a batch is dropped and counted alone."""
+    from planetary_twin.twin import messages
+
+    names = ["sun_planet_1", "ring_planet_1"]
+    records = []
+    for k in range(300):
+        t = T0 + k * 10_000_000
+        js = messages.encode_joint_state(t, names, [k, 1.0], [2.0, -0.0], [3.5, k * 0.1])
+        records += [("/a", float64_cdr(k * 0.5), t, None), ("/j", js, t, t + 1)]
+    files = []
+    for mode in ("one by one", "batched", "batched exact"):
+        (tmp_path / mode).mkdir()
+        path = tmp_path / mode / "r.mcap"  # the same name: the metadata holds it
+        rec = McapRecorder(path, chunk_interval_s=None, chunk_size=4096)
+        rec.add_topic("/a", "std_msgs/msg/Float64")
+        rec.add_topic("/j", "sensor_msgs/msg/JointState")
+        if mode == "one by one":
+            assert all(rec.write(*r) for r in records)
+        else:
+            for i in range(0, len(records), 3):  # batches of 3, as a tick's outputs
+                assert rec.write_many(records[i : i + 3], exact=mode.endswith("exact")) == len(
+                    records[i : i + 3]
+                )
+        rec.close()
+        files.append(path.read_bytes())
+    assert files[0] == files[1] == files[2] and rec.stats.chunks > 3
+    rec = McapRecorder(tmp_path / "bad.mcap")
+    rec.add_topic("/a", "std_msgs/msg/Float64")
+    batch = [("/a", float64_cdr(1.0), T0, None), ("/a", b"\x00\x01\x00\x00\x01", T0, None)]
+    assert rec.write_many(batch + [("/b", float64_cdr(2.0), T0, None)]) == 1
+    assert rec.stats.dropped == 2 and rec.stats.invalid == 1 and rec.stats.written == 1
+    rec.close()
+
+
 def test_close_from_a_signal_handler_during_a_write_is_deferred(tmp_path, monkeypatch):
     rec = McapRecorder(tmp_path / "sig.mcap")
     rec.add_topic("/a", "std_msgs/msg/Float64")
