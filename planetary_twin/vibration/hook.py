@@ -251,6 +251,7 @@ class VibrationHook:
         self.name = f"{prefix}: vibration"
         self._epoch: int | None = None
         self._origin_ns = 0
+        self._measured_from_ns: int | None = None  # after a skip: measured samples from here
         self._rows: list[np.ndarray] = []  # rows kept for the sensor model (one speed)
         self._rows_speed = 0.0
         self._speed_key = math.nan  # the last sun speed and its order-base speed
@@ -327,6 +328,7 @@ class VibrationHook:
         self._flush_block()
         self._epoch = feed.epoch
         self._origin_ns = int(feed.origin_ns)
+        self._measured_from_ns = None
         self.sensor.reset()
         self.predicted.reset()
         self.measured.reset()
@@ -336,14 +338,14 @@ class VibrationHook:
         """The clock skipped ahead while model time stood (a twin that fell behind, a long
         silence of the inputs): the model's signal goes on, so its analysis does (the
         synchronous average keeps its revolutions); the block so far closes at the old
-        clock times, later ones start at the new. The measured samples, timed on the
-        clock, start afresh."""
+        clock times, later ones start at the new. The measured analysis, timed on the
+        clock, starts afresh from the skip's end (samples stamped before it: ``late``)."""
         self._flush_block()
         self._epoch = feed.epoch
         self._origin_ns = int(feed.origin_ns)
         self.measured.reset()
-        if self.accelerometer is not None:
-            self.accelerometer.restart()
+        # the measured samples stamped before the skip's end are refused as late (counted)
+        self._measured_from_ns = self._origin_ns + int(math.ceil(self._t_reached * 1e9))
 
     def _flush_block(self) -> None:
         """Close the samples kept into a block and order-track them (and the measured
@@ -359,6 +361,8 @@ class VibrationHook:
         acc = self.accelerometer
         if acc is not None and self._seg_t:
             start = self._origin_ns + int(math.ceil(self._seg_t[0] * 1e9))
+            if self._measured_from_ns is not None:
+                start = max(start, self._measured_from_ns)
             reached = self._origin_ns + int(self._t_reached * 1e9)
             times, values = acc.take(start, reached)
             if times.size:
