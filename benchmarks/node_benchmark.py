@@ -6,13 +6,17 @@ process (``python -m planetary_twin.ros.node``, wall clock, outputs at 100 Hz) a
 script feeds it speed and torque at 100 Hz for a few seconds. Reported per speed:
 
 * cpu_%     CPU time of the node process / wall time (100 % = one core);
-* rtf       model seconds simulated per second of computation (> 1: keeps up);
+* rtf       the twin's own real_time_factor diagnostic: model seconds per second of
+            the stepper's computation (> 1: keeps up);
 * lag_s     model time skipped because the model could not keep up;
 * rate_hz   mesh_forces messages received per second;
 * peak_MB   peak resident memory of the node process (ru_maxrss).
 
 Usage (package importable, e.g. PYTHONPATH=.):
     python benchmarks/node_benchmark.py [--rpm 1000 10000] [--seconds 5] [--torque 500]
+        [--life on|off|both] [--vibration on|off|both] [--repeat N]
+With ``--vibration both`` it also prints, per speed, the fall of the whole process's
+model seconds per CPU second with the vibration on (the median over the pairs).
 Prints a table; it asserts nothing (timings depend on the machine).
 """
 
@@ -23,6 +27,7 @@ import math
 import os
 import random
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -42,7 +47,14 @@ def _env(domain: int) -> dict:
     return env
 
 
-def measure(rpm: float, seconds: float, torque: float, domain: int, life: bool = True) -> dict:
+def measure(
+    rpm: float,
+    seconds: float,
+    torque: float,
+    domain: int,
+    life: bool = True,
+    vibration: bool = False,
+) -> dict:
     """Run the node at one speed and return its figures."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -66,6 +78,8 @@ def measure(rpm: float, seconds: float, torque: float, domain: int, life: bool =
             "statistics_window_s:=1.0",
             "-p",
             f"life_enabled:={'true' if life else 'false'}",
+            "-p",
+            f"vibration_enabled:={'true' if vibration else 'false'}",
         ],
         env=env,
         stdout=subprocess.DEVNULL,
@@ -118,6 +132,7 @@ def measure(rpm: float, seconds: float, torque: float, domain: int, life: bool =
     return {
         "rpm": rpm,
         "life": life,
+        "vibration": vibration,
         "cpu_%": 100.0 * cpu / wall,
         "rtf": float(model.get("real_time_factor", "nan")),
         "lag_s": float(model.get("lag_s_total", "nan")),
@@ -146,23 +161,60 @@ def main(argv=None) -> int:
         default="both",
         help="fatigue life monitoring (life_enabled): on, off, or both (the baseline)",
     )
+    ap.add_argument(
+        "--vibration",
+        choices=("on", "off", "both"),
+        default="off",
+        help="the predicted accelerometer (vibration_enabled): on, off, or both; with "
+        "both, each speed's runs alternate off / on --repeat times and the fall of the "
+        "process's model seconds per CPU second is printed (median of the pairs)",
+    )
+    ap.add_argument("--repeat", type=int, default=1, help="runs of each setting")
     args = ap.parse_args(argv)
     # the caller's ROS_DOMAIN_ID when set (engineers sharing a machine each have one),
     # else a random domain
     domain = int(os.environ.get("ROS_DOMAIN_ID") or random.SystemRandom().randint(1, 101))
     lifes = {"on": [True], "off": [False], "both": [False, True]}[args.life]
+    vibs = {"on": [True], "off": [False], "both": [False, True]}[args.vibration]
     rows = [
-        measure(rpm, args.seconds, args.torque, domain, life) for rpm in args.rpm for life in lifes
+        measure(rpm, args.seconds, args.torque, domain, life, vib)
+        for rpm in args.rpm
+        for life in lifes
+        for _ in range(max(args.repeat, 1))
+        for vib in vibs
     ]
     print(
-        f"{'rpm':>8} {'life':>5} {'cpu_%':>7} {'rtf':>7} {'lag_s':>7} "
+        f"{'rpm':>8} {'life':>5} {'vib':>4} {'cpu_%':>7} {'rtf':>7} {'lag_s':>7} "
         f"{'rate_hz':>8} {'peak_MB':>8}"
     )
     for r in rows:
         print(
-            f"{r['rpm']:8.0f} {'on' if r['life'] else 'off':>5} {r['cpu_%']:7.1f} "
+            f"{r['rpm']:8.0f} {'on' if r['life'] else 'off':>5} "
+            f"{'on' if r['vibration'] else 'off':>4} {r['cpu_%']:7.1f} "
             f"{r['rtf']:7.2f} {r['lag_s']:7.3f} {r['rate_hz']:8.1f} {r['peak_MB']:8.1f}"
         )
+    if len(vibs) == 2:
+        # the whole process's CPU per model second, with against without (each pair run
+        # one after the other): the twin's real-time factor as the machine pays it
+        for rpm in args.rpm:
+            for life in lifes:
+                mine = [r for r in rows if r["rpm"] == rpm and r["life"] == life]
+                pairs = list(zip(mine[::2], mine[1::2]))
+                # a run whose node published nothing (it did not come up) is no figure
+                falls = [
+                    100 * (1 - off["cpu_%"] / on["cpu_%"])
+                    for off, on in pairs
+                    if min(off["rate_hz"], on["rate_hz"]) > 1.0 and on["cpu_%"] > 0
+                ]
+                if len(falls) < len(pairs):
+                    print(f"{rpm:8.0f} rpm: {len(pairs) - len(falls)} pair(s) left out: no output")
+                if not falls:
+                    continue
+                print(
+                    f"{rpm:8.0f} rpm, life {'on' if life else 'off'}: vibration costs "
+                    f"{statistics.median(falls):.1f} % of the process's real-time factor "
+                    f"(pairs: {', '.join(f'{x:.1f}' for x in falls)})"
+                )
     return 0
 
 
