@@ -112,6 +112,25 @@ def rows_to_fine(
     the rotations (:data:`ANCHOR`; 1: every row exact). The state is per row, so rows
     fed in any pieces give the same values to the bit.
     """
+    # the scalar state in locals (the compiler keeps them in registers; stored back at
+    # every return)
+    started = st[ST_STARTED]
+    t_last = st[ST_T_LAST]
+    theta_last = st[ST_THETA]
+    nrows = st[ST_ROWS]
+    sig_started = st[ST_SIG_STARTED]
+    sig_t = st[ST_SIG_T]
+    k_edge = st[ST_K_EDGE]
+    primed = st[ST_PRIMED]
+    h_last = st[ST_H]
+    dcos = st[ST_DCOS]
+    dsin = st[ST_DSIN]
+    kcos = st[ST_KCOS]
+    ksin = st[ST_KSIN]
+    cos_last = st[ST_COS]
+    sin_last = st[ST_SIN]
+    count = int(st[ST_COUNT])
+    phase = count % anchor
     n_rows = rows.shape[0]
     n_pl = psi.shape[0]
     n_s = theta_s.shape[0]
@@ -127,36 +146,39 @@ def rows_to_fine(
     hann = shape == 0
     for i in range(n_rows):
         t = rows[i, 0]
-        if st[ST_STARTED] == 0.0:
+        if started == 0.0:
             theta = omega_c * t
             h = 0.0
         else:
-            h = t - st[ST_T_LAST]
+            h = t - t_last
             if h <= 0.0:
                 continue  # a repeated row
-            theta = st[ST_THETA] + omega_c * h
+            theta = theta_last + omega_c * h
         # exact rotations at the anchors and where the step changes, else the increment
-        exact = st[ST_STARTED] == 0.0 or st[ST_COUNT] % anchor == 0.0 or h != st[ST_H]
-        if h != st[ST_H] and h > 0.0:
-            st[ST_H] = h
-            st[ST_DCOS] = math.cos(omega_c * h)
-            st[ST_DSIN] = math.sin(omega_c * h)
-            st[ST_KCOS] = math.cos(kappa * omega_c * h)
-            st[ST_KSIN] = math.sin(kappa * omega_c * h)
-        st[ST_COUNT] += 1.0
+        exact = started == 0.0 or phase == 0 or h != h_last
+        if h != h_last and h > 0.0:
+            h_last = h
+            dcos = math.cos(omega_c * h)
+            dsin = math.sin(omega_c * h)
+            kcos = math.cos(kappa * omega_c * h)
+            ksin = math.sin(kappa * omega_c * h)
+        phase += 1
+        if phase == anchor:
+            phase = 0
+        count += 1
         # high-pass of the ring-mesh forces (backward Euler of an RC stage)
         a = tau / (tau + h) if h > 0.0 else 1.0
         for j in range(n_pl):
             f = rows[i, col_force + j]
-            if st[ST_STARTED] == 0.0:
-                hp_y[j] = f - hp_x[j] if st[ST_PRIMED] != 0.0 else 0.0
+            if started == 0.0:
+                hp_y[j] = f - hp_x[j] if primed != 0.0 else 0.0
                 hp_x[j] = f
             else:
                 hp_y[j] = a * (hp_y[j] + f - hp_x[j])
                 hp_x[j] = f
-        st[ST_STARTED] = 1.0
-        st[ST_T_LAST] = t
-        st[ST_THETA] = theta
+        started = 1.0
+        t_last = t
+        theta_last = theta
         xr = rows[i, col_ring]
         yr = rows[i, col_ring + 1]
         if rotating:
@@ -164,12 +186,12 @@ def rows_to_fine(
                 c = math.cos(theta)
                 s = math.sin(theta)
             else:
-                c0 = st[ST_COS]
-                s0 = st[ST_SIN]
-                c = c0 * st[ST_DCOS] - s0 * st[ST_DSIN]
-                s = s0 * st[ST_DCOS] + c0 * st[ST_DSIN]
-            st[ST_COS] = c
-            st[ST_SIN] = s
+                c0 = cos_last
+                s0 = sin_last
+                c = c0 * dcos - s0 * dsin
+                s = s0 * dcos + c0 * dsin
+            cos_last = c
+            sin_last = s
             px = c * xr - s * yr
             py = s * xr + c * yr
         else:
@@ -190,8 +212,8 @@ def rows_to_fine(
                         else:
                             c0 = wst[q, j, 0]
                             s0 = wst[q, j, 1]
-                            ck = c0 * st[ST_KCOS] - s0 * st[ST_KSIN]
-                            sk = s0 * st[ST_KCOS] + c0 * st[ST_KSIN]
+                            ck = c0 * kcos - s0 * ksin
+                            sk = s0 * kcos + c0 * ksin
                         wst[q, j, 0] = ck
                         wst[q, j, 1] = sk
                         wst[q, j, 2] = m
@@ -204,7 +226,7 @@ def rows_to_fine(
                         acc_path += w * hp_y[j]
             path_now[q] = gain * coef[q] * acc_path
             u_now[q] = axis[q, 0] * px + axis[q, 1] * py + r_rot[q] * th_r
-        nr = int(st[ST_ROWS])
+        nr = int(nrows)
         if nr == 2:
             # the step signal at the middle row t_hist[1]: second difference + path
             h0 = t_hist[1] - t_hist[0]
@@ -217,20 +239,20 @@ def rows_to_fine(
                     / (h0 + h1)
                 )
                 sig_new[q] = acc + path_prev[q]
-            if st[ST_SIG_STARTED] == 0.0:
+            if sig_started == 0.0:
                 # start: the signal held at its first value back to the edge before it
                 k0 = math.floor(ts / dfine + 0.5)
-                st[ST_K_EDGE] = k0 + 1.0
-                st[ST_SIG_T] = (k0 - 0.5) * dfine
-                st[ST_SIG_STARTED] = 1.0
+                k_edge = k0 + 1.0
+                sig_t = (k0 - 0.5) * dfine
+                sig_started = 1.0
                 for q in range(n_s):
                     sig_prev[q] = sig_new[q]
                     integ[q] = 0.0
             # box averages over the segment [sig_t, ts], linear from sig_prev to sig_new
-            ta = st[ST_SIG_T]
+            ta = sig_t
             hseg = ts - ta
             if hseg > 0.0:
-                k = st[ST_K_EDGE]
+                k = k_edge
                 x0 = ta
                 for q in range(n_s):  # the segment's slope, once (not per box)
                     slope_now[q] = (sig_new[q] - sig_prev[q]) / hseg
@@ -245,11 +267,27 @@ def rows_to_fine(
                 nb = int(k_end - k + 1.0) if k_end >= k else 0
                 k += nb
                 if nf + nb > fine.shape[1]:
+                    st[ST_STARTED] = started
+                    st[ST_T_LAST] = t_last
+                    st[ST_THETA] = theta_last
+                    st[ST_ROWS] = nrows
+                    st[ST_SIG_STARTED] = sig_started
+                    st[ST_SIG_T] = sig_t
+                    st[ST_K_EDGE] = k_edge
+                    st[ST_PRIMED] = primed
+                    st[ST_H] = h_last
+                    st[ST_DCOS] = dcos
+                    st[ST_DSIN] = dsin
+                    st[ST_KCOS] = kcos
+                    st[ST_KSIN] = ksin
+                    st[ST_COS] = cos_last
+                    st[ST_SIN] = sin_last
+                    st[ST_COUNT] = float(count)
                     return -1, k_first  # the caller's buffer is too small
                 if nb > 0 and k_first < 0:
-                    k_first = int(st[ST_K_EDGE]) - 1
+                    k_first = int(k_edge) - 1
                 if nb > 0:
-                    k0 = st[ST_K_EDGE]
+                    k0 = k_edge
                     e0 = (k0 - 0.5) * dfine
                     e_last = (k0 + (nb - 1) - 0.5) * dfine
                     for q in range(n_s):
@@ -271,8 +309,8 @@ def rows_to_fine(
                 nf += nb
                 for q in range(n_s):
                     integ[q] += 0.5 * (v_now[q] + sig_new[q]) * (ts - x0)
-                st[ST_K_EDGE] = k
-                st[ST_SIG_T] = ts
+                k_edge = k
+                sig_t = ts
                 for q in range(n_s):
                     sig_prev[q] = sig_new[q]
             t_hist[0] = t_hist[1]
@@ -284,9 +322,25 @@ def rows_to_fine(
             t_hist[nr] = t
             for q in range(n_s):
                 u_hist[q, nr] = u_now[q]
-            st[ST_ROWS] = nr + 1.0
+            nrows = nr + 1.0
         for q in range(n_s):
             path_prev[q] = path_now[q]
+    st[ST_STARTED] = started
+    st[ST_T_LAST] = t_last
+    st[ST_THETA] = theta_last
+    st[ST_ROWS] = nrows
+    st[ST_SIG_STARTED] = sig_started
+    st[ST_SIG_T] = sig_t
+    st[ST_K_EDGE] = k_edge
+    st[ST_PRIMED] = primed
+    st[ST_H] = h_last
+    st[ST_DCOS] = dcos
+    st[ST_DSIN] = dsin
+    st[ST_KCOS] = kcos
+    st[ST_KSIN] = ksin
+    st[ST_COS] = cos_last
+    st[ST_SIN] = sin_last
+    st[ST_COUNT] = float(count)
     return nf - at, k_first
 
 
