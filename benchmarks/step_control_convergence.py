@@ -63,6 +63,14 @@ def options(spec: str) -> dict:
             "speed_quantum": pipeline.TWIN_SPEED_QUANTUM,
             "fox_goodwin_steps_per_mode_period": pipeline.TWIN_FOX_GOODWIN_STEPS_PER_MODE_PERIOD,
         }
+    if kind == "twinlike":  # "twinlike:E:Q": the twin's shape with E and Q of one's own
+        from planetary_twin.twin import pipeline
+
+        return {
+            "excited_steps_per_mesh_period": float(rest[0]),
+            "speed_quantum": pipeline.TWIN_SPEED_QUANTUM,
+            "fox_goodwin_steps_per_mode_period": float(rest[1]),
+        }
     if kind == "fg":
         return {"fox_goodwin_steps_per_mode_period": float(rest[0])}
     if kind == "fixed":

@@ -223,6 +223,30 @@ _faulty_length = njit(cache=True)(mesh.faulty_length)
 
 
 @njit(cache=True)
+def _contact_length_of(s0, pitch, inv_pitch, span, inv_tan, s_start, s_end, width, cos_bb):
+    """:func:`planetary_twin.model.mesh.contact_length` with its constants of the gear set
+    (``span = width tan βb``, ``inv_pitch = 1 / pitch``, ``inv_tan = 1 / tan βb`` or 0)
+    given: the same operations on the same values, so the same float bit for bit
+    (test_kernels asserts it), without two divisions per mesh and evaluation."""
+    k_lo = math.ceil((s_start - span - s0) * inv_pitch)
+    k_hi = math.floor((s_end - s0) * inv_pitch)
+    total = 0.0
+    if span > 0.0:
+        for k in range(k_lo, k_hi + 1):
+            s = s0 + k * pitch
+            z_lo = max(0.0, (s_start - s) * inv_tan)
+            z_hi = min(width, (s_end - s) * inv_tan)
+            # + 0.0 where the line is outside (total >= +0.0 stays as it is): no branch
+            total += max(z_hi - z_lo, 0.0)
+        return total / cos_bb
+    for k in range(k_lo, k_hi + 1):
+        s = s0 + k * pitch
+        if s_start <= s < s_end:
+            total += width
+    return total
+
+
+@njit(cache=True)
 def _fault_reduction(faults, side, planet, s0, pitch, s_start, s_end, width, tan_bb, cos_bb):
     """:func:`planetary_twin.model.mesh.fault_reduction`, compiled (the same loop)."""
     red = 0.0
@@ -270,6 +294,11 @@ def _geometry(x, th_s, th_r, g, w_val, kstiff, length):
     n = g.n_planets
     varying = (g.flags & FLAG_VARYING) != 0
     tvk = (g.flags & FLAG_TIME_VARYING_K) != 0
+    pitch = g.pitch
+    width = g.width
+    span = width * g.tan_bb  # contact_length's constants, as it computes them
+    inv_pitch = 1.0 / pitch if tvk else 0.0
+    inv_tan = 1.0 / g.tan_bb if span > 0.0 else 0.0
     for j in range(n):
         cps = lc[j, LC_COS_PSI]
         sps = lc[j, LC_SIN_PSI]
@@ -343,7 +372,7 @@ def _geometry(x, th_s, th_r, g, w_val, kstiff, length):
                 else:
                     pos = _line_position(False, phi, line, rb_s, g.flank_sun, th_s)
                     k0 = g.k0_sun
-                ln = _contact_length(pos, g.pitch, s0, s1, g.width, g.tan_bb, cb)
+                ln = _contact_length_of(pos, pitch, inv_pitch, span, inv_tan, s0, s1, width, cb)
                 length[m] = ln
                 if g.faults.shape[0] > 0:
                     ln -= _fault_reduction(
@@ -388,10 +417,22 @@ def _solve(a_inv_t, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, out):
     nm = kk.shape[0]
     for i in range(ndof):
         y[i] = 0.0
-    for c in range(ndof):
-        r = rhs[c]
+    c = 0
+    while c + 4 <= ndof:  # four columns at a time, each entry summed in the order of c
+        r0 = rhs[c]
+        r1 = rhs[c + 1]
+        r2 = rhs[c + 2]
+        r3 = rhs[c + 3]
         for i in range(ndof):
-            y[i] += a_inv_t[c, i] * r
+            y[i] = (
+                ((y[i] + a_inv_t[c, i] * r0) + a_inv_t[c + 1, i] * r1) + a_inv_t[c + 2, i] * r2
+            ) + a_inv_t[c + 3, i] * r3
+        c += 4
+    while c < ndof:
+        r0 = rhs[c]
+        for i in range(ndof):
+            y[i] += a_inv_t[c, i] * r0
+        c += 1
     # capacitance system (I + K S) z = K W y
     for a in range(nm):
         wy = 0.0
@@ -413,6 +454,7 @@ def _solve(a_inv_t, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, out):
         if off >= abs(cap[a, a]):
             dominant = False
             break
+    # (The entries below the diagonal are not eliminated: nothing reads them again.)
     for c in range(nm):
         p = c
         if not dominant:
@@ -429,7 +471,7 @@ def _solve(a_inv_t, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, out):
         inv_piv = 1.0 / cap[c, c]
         for r in range(c + 1, nm):
             f = cap[r, c] * inv_piv
-            for q in range(c, nm + 1):
+            for q in range(c + 1, nm + 1):
                 cap[r, q] -= f * cap[c, q]
     for c in range(nm - 1, -1, -1):
         s = cap[c, nm]
@@ -438,10 +480,22 @@ def _solve(a_inv_t, rhs, kk, w_val, w_idx, z_cols, s_mat, cap, y, out):
         cap[c, nm] = s / cap[c, c]
     for i in range(ndof):
         out[i] = y[i]
-    for m in range(nm):
-        zm = cap[m, nm]
+    m = 0
+    while m + 4 <= nm:  # − Z z, four meshes at a time, each entry in the order of m
+        z0 = cap[m, nm]
+        z1 = cap[m + 1, nm]
+        z2 = cap[m + 2, nm]
+        z3 = cap[m + 3, nm]
         for i in range(ndof):
-            out[i] -= z_cols[m, i] * zm
+            out[i] = (
+                ((out[i] - z_cols[m, i] * z0) - z_cols[m + 1, i] * z1) - z_cols[m + 2, i] * z2
+            ) - z_cols[m + 3, i] * z3
+        m += 4
+    while m < nm:
+        z0 = cap[m, nm]
+        for i in range(ndof):
+            out[i] -= z_cols[m, i] * z0
+        m += 1
 
 
 @njit(cache=True)
@@ -594,10 +648,23 @@ def _predict_newmark(co, dt, f_ext, c_tot_t, m_diag, x, v, acc, tmp, rhs0, xi):
         tmp[i] = c3 * x[i] + c4 * v[i] + c5 * acc[i]
         rhs0[i] = f_ext[i] + m_diag[i] * (c0 * x[i] + c1 * v[i] + c2 * acc[i])
         xi[i] = x[i] + dt * v[i] + 0.5 * dt * dt * acc[i]
-    for c in range(ndof):  # + C · tmp, by columns (rows of Cᵀ)
-        u = tmp[c]
+    # + C · tmp, by columns (rows of Cᵀ)
+    c = 0
+    while c + 4 <= ndof:  # four columns at a time, each entry summed in the order of c
+        r0 = tmp[c]
+        r1 = tmp[c + 1]
+        r2 = tmp[c + 2]
+        r3 = tmp[c + 3]
         for i in range(ndof):
-            rhs0[i] += c_tot_t[c, i] * u
+            rhs0[i] = (
+                ((rhs0[i] + c_tot_t[c, i] * r0) + c_tot_t[c + 1, i] * r1) + c_tot_t[c + 2, i] * r2
+            ) + c_tot_t[c + 3, i] * r3
+        c += 4
+    while c < ndof:
+        r0 = tmp[c]
+        for i in range(ndof):
+            rhs0[i] += c_tot_t[c, i] * r0
+        c += 1
 
 
 @njit(cache=True)
@@ -630,11 +697,33 @@ def _predict_generalized_alpha(
             xi[i] = 3.0 * (x[i] - x_hist[0, i]) + x_hist[1, i]
         else:
             xi[i] = x[i] + dt * v[i] + 0.5 * dt * dt * acc[i]
-    for c in range(ndof):  # + C · tmp − af K_lin x, by columns (rows of Cᵀ, K_linᵀ)
+    # + C · tmp − af K_lin x, by columns (rows of Cᵀ, K_linᵀ), four at a time: each
+    # entry gets (C_ic tmp_c − K_ic af x_c) added in the order of c, as one by one
+    c = 0
+    while c + 4 <= ndof:
+        u0 = tmp[c]
+        u1 = tmp[c + 1]
+        u2 = tmp[c + 2]
+        u3 = tmp[c + 3]
+        z0 = af * x[c]
+        z1 = af * x[c + 1]
+        z2 = af * x[c + 2]
+        z3 = af * x[c + 3]
+        for i in range(ndof):
+            rhs0[i] = (
+                (
+                    (rhs0[i] + (c_tot_t[c, i] * u0 - k_lin_t[c, i] * z0))
+                    + (c_tot_t[c + 1, i] * u1 - k_lin_t[c + 1, i] * z1)
+                )
+                + (c_tot_t[c + 2, i] * u2 - k_lin_t[c + 2, i] * z2)
+            ) + (c_tot_t[c + 3, i] * u3 - k_lin_t[c + 3, i] * z3)
+        c += 4
+    while c < ndof:
         u = tmp[c]
         z = af * x[c]
         for i in range(ndof):
             rhs0[i] += c_tot_t[c, i] * u - k_lin_t[c, i] * z
+        c += 1
 
 
 @njit(cache=True)
