@@ -25,6 +25,7 @@ orders k with amplitudes A_k; Z the mesh order):
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -242,27 +243,51 @@ def window_analysis(
     p = len(s)
     spec = np.fft.rfft(s)
     orders, amps = order_spectrum(s, spec)
-    mesh = _mesh_harmonics(p, mesh_order)
-    total = float(sum(amps[c] for c in mesh))
-    out["fm0"] = (
-        float((s.max() - s.min()) / total) if total > ZERO_AMPLITUDE * float(np.max(amps)) else nan
-    )
-    out["fm4"] = kurtosis(_remove_orders(s, _difference_orders(p, mesh_order), spec))
-    r = _remove_orders(s, _residual_orders(p, mesh_order), spec)
-    d = r - r.mean()
-    d2 = d * d
-    m2 = float(np.mean(d2))
+    sets = _order_sets(p, float(mesh_order), orders.size)
+    largest = float(np.max(amps))
+    total = float(np.sum(amps[sets.mesh]))
+    out["fm0"] = float((s.max() - s.min()) / total) if total > ZERO_AMPLITUDE * largest else nan
+    out["fm4"] = kurtosis(np.fft.irfft(np.where(sets.keep_difference, spec, 0.0), n=p))
+    r = np.fft.irfft(np.where(sets.keep_residual, spec, 0.0), n=p)
+    _, _, m2, m4 = _moments(np.ascontiguousarray(r))
     # the run's variances and this one, in order (an array or a list: the same sum)
     prior = np.asarray([] if variance_history is None else variance_history, dtype=float)
     mean_var = float(np.mean(np.append(prior, m2)))
-    out["na4"] = float(np.mean(d2 * d2) / mean_var**2) if mean_var > 0 else nan
+    out["na4"] = float(m4 / mean_var**2) if mean_var > 0 else nan
+    num = float(np.sum(amps[sets.ser_sidebands]))
+    den = float(np.sum(amps[sets.ser_mesh]))
+    fits = sets.ser_mesh.size > 0
+    out["ser"] = float(num / den) if fits and den > ZERO_AMPLITUDE * largest else nan
+    return WindowAnalysis(out, orders, amps, float(m2))
+
+
+@dataclass(frozen=True)
+class _OrderSets:
+    mesh: np.ndarray  # the mesh harmonics below P/2
+    keep_difference: np.ndarray  # bins kept in the difference signal (FM4)
+    keep_residual: np.ndarray  # bins kept in the residual signal (NA4)
+    ser_mesh: np.ndarray  # the SER's mesh harmonics (those whose ±6 sidebands fit)
+    ser_sidebands: np.ndarray  # and their sidebands
+
+
+@functools.lru_cache(maxsize=32)
+def _order_sets(p: int, mesh_order: float, bins: int) -> _OrderSets:
+    """The orders each indicator takes or removes, for an average of ``p`` points (built
+    once per grid and mesh order: the live twin's windows all have the same)."""
+
+    def keep(removed: set[int]) -> np.ndarray:
+        k = np.ones(bins, bool)
+        k[[o for o in removed if 0 <= o < bins]] = False
+        k.setflags(write=False)
+        return k
+
     z = int(round(mesh_order))
-    num = den = 0.0
-    for h in range(1, SER_HARMONICS + 1):
-        c = h * z
-        if c + SIDEBANDS > orders[-1]:
-            break
-        num += sum(amps[c - i] + amps[c + i] for i in range(1, SIDEBANDS + 1) if c - i > 0)
-        den += amps[c]
-    out["ser"] = float(num / den) if den > ZERO_AMPLITUDE * float(np.max(amps)) else nan
-    return WindowAnalysis(out, orders, amps, float(np.var(r)))
+    ser_mesh = [h * z for h in range(1, SER_HARMONICS + 1) if h * z + SIDEBANDS <= bins - 1]
+    pairs = [(c - i, c + i) for c in ser_mesh for i in range(1, SIDEBANDS + 1) if c - i > 0]
+    return _OrderSets(
+        mesh=np.array(_mesh_harmonics(p, mesh_order), dtype=np.intp),
+        keep_difference=keep(_difference_orders(p, mesh_order)),
+        keep_residual=keep(_residual_orders(p, mesh_order)),
+        ser_mesh=np.array(ser_mesh, dtype=np.intp),
+        ser_sidebands=np.array([o for pair in pairs for o in pair], dtype=np.intp),
+    )
