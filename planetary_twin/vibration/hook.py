@@ -39,6 +39,7 @@ from planetary_twin.vibration.accelerometer import MeasuredAccelerometer
 from planetary_twin.vibration.indicators import INDICATOR_KEYS, window_analysis
 from planetary_twin.vibration.orders import SIDEBANDS, OrderTracker, sideband_families
 from planetary_twin.vibration.sensor import SensorModel, order_base_speed, settings_from_config
+from planetary_twin.vibration.sensor_kernel import pick_columns_into
 
 __all__ = [
     "VibrationSettings",
@@ -252,7 +253,10 @@ class VibrationHook:
         self._epoch: int | None = None
         self._origin_ns = 0
         self._measured_from_ns: int | None = None  # after a skip: measured samples from here
-        self._rows: list[np.ndarray] = []  # rows kept for the sensor model (one speed)
+        # the record columns the sensor model reads of the steps kept (all of one speed),
+        # appended in place: _row_buf[:_n_rows]
+        self._row_buf = np.empty((1024, self.sensor.columns.size))
+        self._n_rows = 0
         self._rows_speed = 0.0
         self._speed_key = math.nan  # the last sun speed and its order-base speed
         self._speed_base = 0.0
@@ -297,16 +301,21 @@ class VibrationHook:
             if len(self._seg_t) > 2 and self._seg_t[1] < feed.t_start - ANGLE_HISTORY_S:
                 del self._seg_t[0], self._seg_a[0], self._seg_w[0]
         # a view into the stepper's buffer: copied, only the columns the sensor reads
-        self._rows.append(self.sensor.compact(feed.rows))
+        rows = feed.rows
+        if self._n_rows + rows.shape[0] > self._row_buf.shape[0]:
+            grown = np.empty((2 * (self._n_rows + rows.shape[0]), self._row_buf.shape[1]))
+            grown[: self._n_rows] = self._row_buf[: self._n_rows]
+            self._row_buf = grown
+        self._n_rows = pick_columns_into(rows, self.sensor.columns, self._row_buf, self._n_rows)
         self._rows_speed = feed.sun_speed
         self._t_reached = float(feed.rows[-1, 0])
 
     def _feed_sensor(self) -> None:
         """Run the sensor model on the rows kept (all of one speed) in one call."""
-        if not self._rows:
+        if not self._n_rows:
             return
-        rows = self._rows[0] if len(self._rows) == 1 else np.concatenate(self._rows)
-        self._rows = []
+        rows = self._row_buf[: self._n_rows]  # the sensor model copies what it keeps
+        self._n_rows = 0
         samples = self.sensor.feed(rows, self._rows_speed, compact=True)
         if samples.shape[1] == 0:
             return

@@ -27,7 +27,14 @@ except ImportError:  # pragma: no cover
     njit = _no_jit
 
 
-__all__ = ["rows_to_fine", "fir_decimate", "pick_columns", "SHAPES", "ST_SIZE"]
+__all__ = [
+    "rows_to_fine",
+    "fir_decimate",
+    "pick_columns",
+    "pick_columns_into",
+    "SHAPES",
+    "ST_SIZE",
+]
 
 SHAPES = {"hann": 0, "triangular": 1, "rectangular": 2}
 
@@ -370,6 +377,16 @@ def fir_decimate(fine, n, h, start, step, count, out):
                     if j0 + m < n:
                         acc += fq[j0 + m] * h[m]
             o[i] = acc
+
+
+@njit(cache=True)
+def pick_columns_into(rows, columns, out, at):
+    """out[at + i, j] = rows[i, columns[j]]; returns at + len(rows) (the caller's buffer
+    holds the rows; one compiled call per step feed, no array made)."""
+    for i in range(rows.shape[0]):
+        for j in range(columns.shape[0]):
+            out[at + i, j] = rows[i, columns[j]]
+    return at + rows.shape[0]
 
 
 @njit(cache=True)
