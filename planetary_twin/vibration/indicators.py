@@ -221,7 +221,8 @@ def window_analysis(
 ) -> WindowAnalysis:
     """:func:`indicators`, the average's order spectrum and its residual variance, from
     one FFT of the average and the order sets of :func:`_order_sets` (the live twin's
-    window: three FFTs fewer than computing each apart, 190 against 410 µs)."""
+    window: one forward FFT instead of five and two inverse ones instead of three, 190
+    against 410 µs hot)."""
     x = np.asarray(signal, dtype=float)
     nan = math.nan
     mean_square, peak, m2, m4 = _record_moments(x)
