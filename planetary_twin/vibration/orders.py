@@ -21,7 +21,7 @@ import math
 from collections import deque
 
 import numpy as np
-from scipy import special
+from scipy import signal, special
 
 from planetary_twin.vibration.sensor_kernel import njit
 
@@ -46,6 +46,12 @@ CUTOFF = 0.9
 #: Fractional positions of the polyphase table (weights linearly interpolated between
 #: them: error below 1e-7 of the line at 0.4 fs).
 PHASES = 256
+#: Half-band stages that may halve the rate before the interpolator (each one when the
+#: band the grid keeps is within HALFBAND_BAND of its input's Nyquist frequency), and the
+#: stages' filter: 2 HALFBAND_CENTRE + 1 taps, 7 of them not zero.
+HALFBAND_STAGES = 4
+HALFBAND_BAND = 0.25
+HALFBAND_CENTRE = 11
 #: Samples collected before :meth:`OrderTracker.push` resamples them (at 25.6 kHz, 1.6
 #: times a second: the Python around each resampling, about 60 µs, then costs 0.1 ms per
 #: model second instead of 0.4 with 4 096).
@@ -215,6 +221,52 @@ def _interpolate(x, pos, table, k, out):
                     a0 += v * t0[i]
                     a1 += v * t1[i]
             out[c, g] = a0 * (1.0 - r) + a1 * r
+
+
+@njit(cache=True)
+def _halfband_stage(u, s_u, taps, centre, out):
+    """One half-band stage: out[:, j] = u[:, p] / 2 + Σ_q taps[q] (u[:, p - d_q] +
+    u[:, p + d_q]), d_q = 2 q + 1, p = 2 (J0 + j) - s_u, where J0 = ceil((s_u + centre)
+    / 2) is the first output whose taps are all in ``u`` (global index s_u of u[:, 0])."""
+    j0 = (s_u + centre + 1) // 2
+    for c in range(u.shape[0]):
+        uc = u[c]
+        for j in range(out.shape[1]):
+            p = 2 * (j0 + j) - s_u
+            acc = 0.5 * uc[p]
+            for q in range(taps.shape[0]):
+                d = 2 * q + 1
+                acc += taps[q] * (uc[p - d] + uc[p + d])
+            out[c, j] = acc
+
+
+def _halve(x: np.ndarray, x0: int, stages: int) -> tuple[np.ndarray, int]:
+    """``x`` (raw global index ``x0`` at column 0) through ``stages`` half-band stages:
+    the decimated samples and the global index (in their own rate) of the first."""
+    taps = _halfband_taps()
+    c = HALFBAND_CENTRE
+    u, s_u = x, x0
+    for _ in range(stages):
+        j0 = (s_u + c + 1) // 2
+        j1 = (s_u + u.shape[1] - 1 - c) // 2  # the last output with all its taps
+        out = np.empty((u.shape[0], max(j1 - j0 + 1, 0)))
+        _halfband_stage(u, s_u, taps, c, out)
+        u, s_u = out, j0
+    return u, s_u
+
+
+@functools.lru_cache(maxsize=1)
+def _halfband_taps() -> np.ndarray:
+    """The odd-offset taps (offsets 1, 3, ..., HALFBAND_CENTRE) of the equiripple
+    half-band filter of HALFBAND_CENTRE * 2 + 1 taps, pass band to 1/4 of the Nyquist
+    frequency, stop band from 3/4 (measured: 5.9e-6 of ripple, -105 dB); the centre tap
+    is 1/2 and the other even offsets are 0 (a half-band filter's)."""
+    n = 2 * HALFBAND_CENTRE + 1
+    h = signal.remez(n, [0.0, 0.125, 0.375, 0.5], [1.0, 0.0], fs=1.0, maxiter=200)
+    taps = np.array([h[HALFBAND_CENTRE + d] for d in range(1, HALFBAND_CENTRE + 1, 2)])
+    taps *= 0.25 / taps.sum()  # with the centre's 1/2, unit gain at order 0
+    taps.setflags(write=False)
+    return taps
 
 
 @njit(cache=True)
@@ -397,29 +449,45 @@ class OrderTracker:
         if n < 2 or self._a[-1] <= self._a[0]:
             return 0
         spr = 2 * math.pi * (n - 1) / (self._a[-1] - self._a[0])  # samples per revolution
+        # far more samples than grid points: halve the rate first (each half-band stage
+        # passes the band the grid keeps, at most HALFBAND_BAND of its input's Nyquist
+        # frequency, and stops what would fold into it), so that the interpolator's taps
+        # (about 48 per sample at its input rate) run at a fraction of the rate
+        m = 0
+        while m < HALFBAND_STAGES and self.points / spr * 2**m <= HALFBAND_BAND:
+            m += 1
+        step = 2**m
+        spr_in = spr / step
         # the cut-off, rounded down to 1/64 of the Nyquist frequency: the samples per
         # revolution estimated from the buffer vary in their last digits from push to
         # push, and a table per value would be rebuilt at nearly every push
-        frac = max(math.floor(min(CUTOFF, self.points / spr) * 64.0) / 64.0, 1.0 / 64.0)
+        frac = max(math.floor(min(CUTOFF, self.points / spr_in) * 64.0) / 64.0, 1.0 / 64.0)
         k = int(math.ceil(HALF_TAPS / frac))
-        if n < 2 * k + 2:
+        # raw samples a grid point needs on each side: the kernel's, the stages' own and
+        # the rounding of each stage's first output to an even input (k without stages)
+        reach = step * k + (HALFBAND_CENTRE + 1) * (step - 1)
+        if n < 2 * reach + 2:
             return 0
         dg = 2 * math.pi / self.points
-        if self._g is None:  # the first grid point with k samples before it
-            self._g = int(math.ceil(self._a[k] / dg))
-        g_end = int(math.floor(self._a[n - 1 - k] / dg))  # k samples after it
+        if self._g is None:  # the first grid point with its reach of samples before it
+            self._g = int(math.ceil(self._a[reach] / dg))
+        g_end = int(math.floor(self._a[n - 1 - reach] / dg))  # and after it
         done = 0
         if g_end >= self._g:
             pos = np.empty(g_end + 1 - self._g)
             _grid_positions(self._a, self._g, dg, pos)
+            x = np.ascontiguousarray(self._x)
+            if m:
+                x, first = _halve(x, self._x0, m)  # x[:, i] at raw index step (first + i)
+                pos = (pos + self._x0) / step - first
             table = self._table(frac, k)
             vals = np.empty((self.channels, pos.size))
-            _interpolate(np.ascontiguousarray(self._x), pos, table, k, vals)
+            _interpolate(x, pos, table, k, vals)
             done = self._store(self._g, vals)
             self._g = g_end + 1
-            # keep what the next grid point's kernel needs
+            # keep what the next grid point needs
             next_pos = _grid_positions(self._a, self._g, dg, np.empty(1))
-            drop = max(int(next_pos) - k - 1, 0)
+            drop = max(int(next_pos) - reach - 1, 0)
             self._x = self._x[:, drop:]
             self._a = self._a[drop:]
             self._x0 += drop

@@ -49,6 +49,32 @@ def test_order_amplitudes_exact(points):
         assert amp[559] < 2e-4
 
 
+def test_order_amplitudes_exact_far_below_the_sample_rate():
+    # 300 rpm on the default gearbox: 0.78 base revolutions a second, 32 700 samples per
+    # revolution for 2048 grid points; a ±3 % speed swing. Three half-band stages take
+    # the rate down before the interpolator; lines above the grid's Nyquist order must
+    # not fold into it, wherever they would fold at each stage (1489 -> 559 at the
+    # grid, 3500 -> 588 after the third stage, 7700 and 15 900 after the second and the
+    # first), and order 869 must keep its amplitude (a single interpolator whose cut-off
+    # moved in steps of 1/64 of the Nyquist frequency, a quarter of itself here, read it
+    # as 0.355 before 2026-12-21)
+    fc, fs = 0.7826, FS
+    t = np.arange(int(11.0 * fs)) / fs
+    w = 2 * np.pi * fc * (1 + 0.03 * np.sin(2 * np.pi * 0.07 * t))
+    theta = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) / fs)])
+    lines = {124.0: 1.0, 869.0: 0.5, 3.0: 0.1, 1489.0: 0.2, 3500.0: 0.2, 7700.0: 0.2}
+    lines[15900.0] = 0.2
+    x = sum(a * np.cos(k * theta) for k, a in lines.items())
+    tr = OrderTracker(124, revolutions=6, points_per_revolution=2048)
+    for i in range(0, x.size, 6400):
+        tr.push(x[i : i + 6400], theta[i : i + 6400])
+    assert tr.ready()
+    _, amp = tr.spectrum()
+    for k in (124, 869, 3):
+        assert amp[k] == pytest.approx(lines[float(k)], abs=2e-4)
+    assert np.delete(amp, [124, 869, 3]).max() < 2e-4
+
+
 def test_pieces_give_the_same_average():
     x, theta = _record(2.0, {124.0: 1.0, 7.0: 0.3})
     a = OrderTracker(124, revolutions=4)
