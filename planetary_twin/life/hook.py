@@ -65,6 +65,9 @@ class LifeHook:
         )
         self.monitor.actual.restart_stream()  # a loaded state: this stepper starts anew
         self.stepper = pipeline.runner.stepper
+        nd = model.ndof
+        #: The mesh forces' columns of the stepper's record rows (kernels.REC_*).
+        self._forces = slice(1 + nd, 1 + nd + 2 * model.n_planets)
         self._warm_up()
         prefix = getattr(pipeline.settings, "status_prefix", diagnostics.DEFAULT_PREFIX)
         self.name = f"{prefix}: life"
@@ -74,7 +77,6 @@ class LifeHook:
         """Step listener: count the mesh forces of these steps in the life (or, while the
         held inputs are stale or refused, only the time, without ageing)."""
         rec = feed.rows
-        nd, nm = self.stepper.model.ndof, 2 * self.stepper.model.n_planets
         t = rec[:, 0]
         mon = self.monitor
         if not bool(getattr(self.pipeline, "inputs_fresh", True)):
@@ -85,7 +87,7 @@ class LifeHook:
             acc.restart_stream()
         if acc.t_last is None:  # count the first step's interval too
             acc.t_last = min(feed.t_start, float(t[0]))
-        mon.feed(t, rec[:, 1 + nd : 1 + nd + nm], feed.sun_speed)
+        mon.feed(t, rec[:, self._forces], feed.sun_speed)
 
     def _warm_up(self) -> None:
         """Compile (or load from numba's cache) the kernels now, with the array layouts

@@ -158,8 +158,8 @@ class InputMonitor:
 
     def is_stale(self, now_ns: int) -> bool:
         """Return True if no sample was accepted yet or the last one is too old."""
-        age = self.age_s(now_ns)
-        return age is None or age > self.staleness_timeout_s
+        last = self.last_time_ns  # age_s, inline: this runs twice at every tick
+        return last is None or (now_ns - last) * 1e-9 > self.staleness_timeout_s
 
     def total_refused(self) -> int:
         """Return the number of refused samples of all kinds."""

@@ -296,6 +296,7 @@ class TwinPipeline:
         self.produced = dict.fromkeys(OUTPUT_KEYS, 0)
         self._pending: deque = deque()
         self._period_ns = int(round(1e9 / s.output_rate_hz))
+        self._diag_period_ns = int(round(s.diagnostics_period_s * 1e9))
         self._last_tick_ns: int | None = None
         self._last_window: WindowOutput | None = None
         self._last_diag_ns: int | None = None
@@ -343,6 +344,7 @@ class TwinPipeline:
             setattr(s, key, value)
         s.__post_init__()
         self._period_ns = int(round(1e9 / s.output_rate_hz))
+        self._diag_period_ns = int(round(s.diagnostics_period_s * 1e9))
         self.runner.set_window(s.statistics_window_s)
         for group in (self.monitors, self._applied):
             group[SPEED].max_value = s.max_speed_rad_s
@@ -569,6 +571,8 @@ class TwinPipeline:
         due = self._due(int(now_ns))
         if budget_s is not None and len(due) > 1:
             due = due[-1:]
+        if len(due) == 1:  # the common case: one tick, its outputs as they are
+            return self._tick_at(due[0], budget_s)
         out: list[tuple[str, bytes]] = []
         for t_ns in due:
             out += self._tick_at(t_ns, budget_s)
@@ -588,9 +592,11 @@ class TwinPipeline:
         # staleness timeout); a window listener may refuse to age the machine otherwise
         applied = self._applied
         self.inputs_fresh = not (applied[SPEED].is_stale(t_ns) or applied[TORQUE].is_stale(t_ns))
-        failed_before = self.runner.counters.step_listener_failures
+        counters = self.runner.counters
+        failed_before = counters.step_listener_failures
         res = self.runner.advance_to(t_ns, budget_s=budget_s)
-        self._log_step_listener_failures(failed_before)
+        if counters.step_listener_failures != failed_before:
+            self._log_step_listener_failures(failed_before)
         out: list[tuple[str, bytes]] = []
         if res is not None and res.failure:
             self._pending_failure = res.failure
@@ -617,8 +623,9 @@ class TwinPipeline:
                 out += self._listen(tick_listener, res.stamp_ns)
         if self._diagnostics_due(t_ns):
             out.append(self._diagnostics(t_ns))
+        produced = self.produced
         for key, _ in out:
-            self.produced[key] = self.produced.get(key, 0) + 1
+            produced[key] = produced.get(key, 0) + 1
         return out
 
     def _log_step_listener_failures(self, before: int) -> None:
@@ -647,7 +654,7 @@ class TwinPipeline:
     def _diagnostics_due(self, t_ns: int) -> bool:
         if self._last_diag_ns is None:
             return True
-        period = int(round(self.settings.diagnostics_period_s * 1e9))
+        period = self._diag_period_ns
         return t_ns // period > self._last_diag_ns // period
 
     def diagnostic_statuses(self, now_ns: int) -> list:
