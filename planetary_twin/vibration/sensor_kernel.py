@@ -120,7 +120,7 @@ def rows_to_fine(
     fed in any pieces give the same values to the bit.
     """
     # the scalar state in locals (the compiler keeps them in registers; stored back at
-    # every return)
+    # the end)
     started = st[ST_STARTED]
     t_last = st[ST_T_LAST]
     theta_last = st[ST_THETA]
@@ -274,23 +274,9 @@ def rows_to_fine(
                 nb = int(k_end - k + 1.0) if k_end >= k else 0
                 k += nb
                 if nf + nb > fine.shape[1]:
-                    st[ST_STARTED] = started
-                    st[ST_T_LAST] = t_last
-                    st[ST_THETA] = theta_last
-                    st[ST_ROWS] = nrows
-                    st[ST_SIG_STARTED] = sig_started
-                    st[ST_SIG_T] = sig_t
-                    st[ST_K_EDGE] = k_edge
-                    st[ST_PRIMED] = primed
-                    st[ST_H] = h_last
-                    st[ST_DCOS] = dcos
-                    st[ST_DSIN] = dsin
-                    st[ST_KCOS] = kcos
-                    st[ST_KSIN] = ksin
-                    st[ST_COS] = cos_last
-                    st[ST_SIN] = sin_last
-                    st[ST_COUNT] = float(count)
-                    return -1, k_first  # the caller's buffer is too small
+                    # the caller's buffer is too small (it sizes it for every feed: a bug,
+                    # which it raises; the state is left where it was)
+                    return -1, k_first
                 if nb > 0 and k_first < 0:
                     k_first = int(k_edge) - 1
                 if nb > 0:
