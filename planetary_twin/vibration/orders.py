@@ -48,7 +48,8 @@ CUTOFF = 0.9
 PHASES = 256
 #: Half-band stages that may halve the rate before the interpolator (each one when the
 #: band the grid keeps is within HALFBAND_BAND of its input's Nyquist frequency), and the
-#: stages' filter: 2 HALFBAND_CENTRE + 1 taps, 7 of them not zero.
+#: stages' filter: 2 HALFBAND_CENTRE + 1 taps, 13 of them not zero (6 symmetric pairs and
+#: the centre).
 HALFBAND_STAGES = 4
 HALFBAND_BAND = 0.25
 HALFBAND_CENTRE = 11
