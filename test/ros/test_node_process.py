@@ -193,7 +193,10 @@ def test_failing_disk_stops_recording_but_not_the_twin(twin_in_process, tmp_path
         rec.error = "No space left on device"
         return False
 
-    rec.write = full
+    # the recorder's one writing routine, under write() (inputs) and write_many() (a
+    # tick's outputs): patching write() alone left the outputs recorded, and the test
+    # passed only when an input arrived before the run ended
+    rec._write = full
     run.run(T0, T0 + 250 * MS, 10 * MS, speed=50.0, torque=100.0)
     run.settle()
     assert not run.twin.recording.active
