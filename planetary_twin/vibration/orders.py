@@ -225,15 +225,14 @@ def _interpolate(x, pos, table, k, out):
 
 
 @njit(cache=True)
-def _halfband_stage(u, s_u, taps, centre, out):
+def _halfband_stage(u, p0, taps, out):
     """One half-band stage: out[:, j] = u[:, p] / 2 + Σ_q taps[q] (u[:, p - d_q] +
-    u[:, p + d_q]), d_q = 2 q + 1, p = 2 (J0 + j) - s_u, where J0 = ceil((s_u + centre)
-    / 2) is the first output whose taps are all in ``u`` (global index s_u of u[:, 0])."""
-    j0 = (s_u + centre + 1) // 2
+    u[:, p + d_q]), d_q = 2 q + 1, p = p0 + 2 j (``p0``: the column of ``u`` under the
+    first output, with all its taps in ``u``)."""
     for c in range(u.shape[0]):
         uc = u[c]
         for j in range(out.shape[1]):
-            p = 2 * (j0 + j) - s_u
+            p = p0 + 2 * j
             acc = 0.5 * uc[p]
             for q in range(taps.shape[0]):
                 d = 2 * q + 1
@@ -248,10 +247,10 @@ def _halve(x: np.ndarray, x0: int, stages: int) -> tuple[np.ndarray, int]:
     c = HALFBAND_CENTRE
     u, s_u = x, x0
     for _ in range(stages):
-        j0 = (s_u + c + 1) // 2
-        j1 = (s_u + u.shape[1] - 1 - c) // 2  # the last output with all its taps
+        j0 = (s_u + c + 1) // 2  # the first output (global index) with all its taps
+        j1 = (s_u + u.shape[1] - 1 - c) // 2  # and the last
         out = np.empty((u.shape[0], max(j1 - j0 + 1, 0)))
-        _halfband_stage(u, s_u, taps, c, out)
+        _halfband_stage(u, 2 * j0 - s_u, taps, out)
         u, s_u = out, j0
     return u, s_u
 

@@ -283,7 +283,7 @@ class SensorModel:
         (:attr:`columns`; 4 + N of the 1 + ndof + 4N: a fifth of the copy to keep)."""
         rows = np.asarray(rows, dtype=float)
         out = np.empty((rows.shape[0], self.columns.size))
-        sensor_kernel.pick_columns(rows, self.columns, out)
+        sensor_kernel.pick_columns_into(rows, self.columns, out, 0)
         return out
 
     def feed(self, rows: np.ndarray, sun_speed: float, compact: bool = False) -> np.ndarray:

@@ -30,7 +30,6 @@ except ImportError:  # pragma: no cover
 __all__ = [
     "rows_to_fine",
     "fir_decimate",
-    "pick_columns",
     "pick_columns_into",
     "SHAPES",
     "ST_SIZE",
@@ -368,17 +367,9 @@ def fir_decimate(fine, n, h, start, step, count, out):
 @njit(cache=True)
 def pick_columns_into(rows, columns, out, at):
     """out[at + i, j] = rows[i, columns[j]]; returns at + len(rows) (the caller's buffer
-    holds the rows; one compiled call per step feed, no array made)."""
+    holds the rows; one compiled call per step feed, no array made; numpy's fancy
+    indexing costs 6 µs for the 50 rows of a 10 ms advance at 300 rpm, this 2 µs)."""
     for i in range(rows.shape[0]):
         for j in range(columns.shape[0]):
             out[at + i, j] = rows[i, columns[j]]
     return at + rows.shape[0]
-
-
-@njit(cache=True)
-def pick_columns(rows, columns, out):
-    """out[i, j] = rows[i, columns[j]] (a compiled copy: numpy's fancy indexing costs
-    6 µs for the 50 rows of a 10 ms advance at 300 rpm, this 2 µs)."""
-    for i in range(rows.shape[0]):
-        for j in range(columns.shape[0]):
-            out[i, j] = rows[i, columns[j]]
