@@ -14,7 +14,14 @@ script feeds it speed and torque at 100 Hz for a few seconds. Reported per speed
 
 Usage (package importable, e.g. PYTHONPATH=.):
     python benchmarks/node_benchmark.py [--rpm 1000 10000] [--seconds 5] [--torque 500]
-        [--life on|off|both] [--vibration on|off|both] [--repeat N]
+        [--life on|off|both] [--vibration on|off|both] [--repeat N] [--floor]
+Measured after a warm-up of 4 s of inputs. With ``--floor`` every run of the node is
+followed by runs of two stand-ins (``benchmarks/node_floor.py``: ``io``, the node
+without its pipeline, and ``bare``, a plain rclpy node with the same input and
+output), and the medians of each are printed: what the twin's work costs and what
+any rclpy node doing its I/O costs on this machine. ``main_%`` is the CPU of the
+process's main thread (the executor and the twin; the rest is the middleware's and
+the EventsExecutor's threads).
 With ``--vibration both`` it also prints, per speed, the fall of the whole process's
 model seconds per CPU second with the vibration on (the median over the pairs).
 Prints a table; it asserts nothing (timings depend on the machine).
@@ -34,6 +41,8 @@ import tempfile
 import time
 
 RPM = 2 * math.pi / 60
+#: Seconds of inputs before the measurement starts [s].
+WARM_UP_S = 4.0
 
 
 def _env(domain: int) -> dict:
@@ -47,15 +56,16 @@ def _env(domain: int) -> dict:
     return env
 
 
-def measure(
+def measure(  # noqa: PLR0913 - one run's settings
     rpm: float,
     seconds: float,
     torque: float,
     domain: int,
     life: bool = True,
     vibration: bool = False,
+    stand_in: str = "twin",
 ) -> dict:
-    """Run the node at one speed and return its figures."""
+    """Run the node (or a stand-in of ``benchmarks/node_floor.py``) and return its figures."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
@@ -66,11 +76,15 @@ def measure(
     os.environ.update(
         {k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_LOG_DIR", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
     )
+    if stand_in == "twin":
+        program = ["-m", "planetary_twin.ros.node"]
+    else:
+        floor = os.path.join(os.path.dirname(os.path.abspath(__file__)), "node_floor.py")
+        program = [floor, stand_in, "--rpm", str(rpm), "--torque", str(torque)]
     proc = subprocess.Popen(
         [
             sys.executable,
-            "-m",
-            "planetary_twin.ros.node",
+            *program,
             "--ros-args",
             "-p",
             "output_rate_hz:=100.0",
@@ -108,19 +122,25 @@ def measure(
         deadline = time.monotonic() + 60
         while node.count_subscribers("input_speed") == 0 and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
-        cpu0 = _cpu(proc.pid)
+        next_send = time.monotonic()
+
+        def feed(until: float) -> None:
+            nonlocal next_send
+            while time.monotonic() < until:
+                if time.monotonic() >= next_send:
+                    speed_pub.publish(Float64(data=rpm * RPM))
+                    torque_pub.publish(Float64(data=torque))
+                    next_send += 0.01
+                ex.spin_once(timeout_sec=max(0.0, min(0.005, next_send - time.monotonic())))
+
+        feed(time.monotonic() + WARM_UP_S)  # (the io stand-in captures 3 s of outputs first)
+        cpu0, main0 = _cpu(proc.pid), _cpu(proc.pid, proc.pid)
         t0 = time.monotonic()
         count0 = got["forces"]
-        next_send = t0
-        while time.monotonic() - t0 < seconds:
-            now = time.monotonic()
-            if now >= next_send:
-                speed_pub.publish(Float64(data=rpm * RPM))
-                torque_pub.publish(Float64(data=torque))
-                next_send += 0.01
-            ex.spin_once(timeout_sec=max(0.0, min(0.005, next_send - time.monotonic())))
+        feed(t0 + seconds)
         wall = time.monotonic() - t0
         cpu = _cpu(proc.pid) - cpu0
+        main_cpu = _cpu(proc.pid, proc.pid) - main0
         rate = (got["forces"] - count0) / wall
         model = got["model"] or {}
     finally:
@@ -133,17 +153,21 @@ def measure(
         "rpm": rpm,
         "life": life,
         "vibration": vibration,
+        "stand_in": stand_in,
         "cpu_%": 100.0 * cpu / wall,
-        "rtf": float(model.get("real_time_factor", "nan")),
+        "main_%": 100.0 * main_cpu / wall,
+        # (a stand-in republishes captured diagnostics: no figure of its own)
+        "rtf": float(model.get("real_time_factor", "nan")) if stand_in == "twin" else math.nan,
         "lag_s": float(model.get("lag_s_total", "nan")),
         "rate_hz": rate,
         "peak_MB": usage.ru_maxrss / 1024.0,
     }
 
 
-def _cpu(pid: int) -> float:
-    """User + system CPU seconds of a running process (Linux /proc)."""
-    with open(f"/proc/{pid}/stat") as f:
+def _cpu(pid: int, tid: int | None = None) -> float:
+    """User + system CPU seconds of a running process, or of one of its threads (Linux)."""
+    path = f"/proc/{pid}/stat" if tid is None else f"/proc/{pid}/task/{tid}/stat"
+    with open(path) as f:
         fields = f.read().rsplit(")", 1)[1].split()
     ticks = os.sysconf("SC_CLK_TCK")
     return (int(fields[11]) + int(fields[12])) / ticks
@@ -170,30 +194,57 @@ def main(argv=None) -> int:
         "process's model seconds per CPU second is printed (median of the pairs)",
     )
     ap.add_argument("--repeat", type=int, default=1, help="runs of each setting")
+    ap.add_argument(
+        "--floor",
+        action="store_true",
+        help="also run the stand-ins of benchmarks/node_floor.py (io: the node without its "
+        "pipeline; bare: a plain rclpy node with the same I/O), alternating with the twin, "
+        "and print the medians of each",
+    )
     args = ap.parse_args(argv)
     # the caller's ROS_DOMAIN_ID when set (engineers sharing a machine each have one),
     # else a random domain
     domain = int(os.environ.get("ROS_DOMAIN_ID") or random.SystemRandom().randint(1, 101))
     lifes = {"on": [True], "off": [False], "both": [False, True]}[args.life]
     vibs = {"on": [True], "off": [False], "both": [False, True]}[args.vibration]
+    stand_ins = ("twin", "io", "bare") if args.floor else ("twin",)
     rows = [
-        measure(rpm, args.seconds, args.torque, domain, life, vib)
+        measure(rpm, args.seconds, args.torque, domain, life, vib, who)
         for rpm in args.rpm
         for life in lifes
         for _ in range(max(args.repeat, 1))
         for vib in vibs
+        for who in stand_ins
     ]
     print(
-        f"{'rpm':>8} {'life':>5} {'vib':>4} {'cpu_%':>7} {'rtf':>7} {'lag_s':>7} "
-        f"{'rate_hz':>8} {'peak_MB':>8}"
+        f"{'rpm':>8} {'life':>5} {'vib':>4} {'process':>7} {'cpu_%':>7} {'main_%':>7} "
+        f"{'rtf':>7} {'lag_s':>7} {'rate_hz':>8} {'peak_MB':>8}"
     )
     for r in rows:
         print(
             f"{r['rpm']:8.0f} {'on' if r['life'] else 'off':>5} "
-            f"{'on' if r['vibration'] else 'off':>4} {r['cpu_%']:7.1f} "
-            f"{r['rtf']:7.2f} {r['lag_s']:7.3f} {r['rate_hz']:8.1f} {r['peak_MB']:8.1f}"
+            f"{'on' if r['vibration'] else 'off':>4} {r['stand_in']:>7} {r['cpu_%']:7.1f} "
+            f"{r['main_%']:7.1f} {r['rtf']:7.2f} {r['lag_s']:7.3f} {r['rate_hz']:8.1f} "
+            f"{r['peak_MB']:8.1f}"
         )
-    if len(vibs) == 2:
+    if args.floor:
+        for rpm in args.rpm:
+            for life in lifes:
+                line = []
+                for who in stand_ins:
+                    mine = [
+                        r["cpu_%"]
+                        for r in rows
+                        if (r["rpm"], r["life"], r["stand_in"]) == (rpm, life, who)
+                        and r["rate_hz"] > 1.0
+                    ]
+                    if mine:
+                        line.append(f"{who} {statistics.median(mine):.1f} %")
+                print(
+                    f"{rpm:8.0f} rpm, life {'on' if life else 'off'}: CPU, median of "
+                    f"{max(args.repeat, 1)}: {', '.join(line)}"
+                )
+    if len(vibs) == 2 and not args.floor:
         # the whole process's CPU per model second, with against without (each pair run
         # one after the other): the twin's real-time factor as the machine pays it
         for rpm in args.rpm:
