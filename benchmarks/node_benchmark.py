@@ -16,12 +16,13 @@ Usage (package importable, e.g. PYTHONPATH=.):
     python benchmarks/node_benchmark.py [--rpm 1000 10000] [--seconds 5] [--torque 500]
         [--life on|off|both] [--vibration on|off|both] [--repeat N] [--floor]
 Measured after a warm-up of 4 s of inputs. With ``--floor`` every run of the node is
-followed by runs of two stand-ins (``benchmarks/node_floor.py``: ``io``, the node
-without its pipeline, and ``bare``, a plain rclpy node with the same input and
-output), and the medians of each are printed: what the twin's work costs and what
-any rclpy node doing its I/O costs on this machine. ``main_%`` is the CPU of the
-process's main thread (the executor and the twin; the rest is the middleware's and
-the EventsExecutor's threads).
+followed by runs of four stand-ins (``benchmarks/node_floor.py``: ``io``, the node
+without its pipeline; ``bare``, a plain rclpy node with the same input and output;
+``timer``, an rclpy timer alone; ``sleep``, a Python loop waking at 100 Hz), and the
+medians of each are printed: what the twin's work costs, and what any rclpy node
+doing its I/O, or any process waking 100 times a second, costs on this machine.
+``main_%`` is the CPU of the process's main thread (the executor and the twin; the
+rest is the middleware's and the EventsExecutor's threads).
 With ``--vibration both`` it also prints, per speed, the fall of the whole process's
 model seconds per CPU second with the vibration on (the median over the pairs).
 Prints a table; it asserts nothing (timings depend on the machine).
@@ -41,6 +42,8 @@ import tempfile
 import time
 
 RPM = 2 * math.pi / 60
+#: The processes that take the inputs and publish outputs (the others only wake up).
+OUTPUTS = ("twin", "io", "bare")
 #: Seconds of inputs before the measurement starts [s].
 WARM_UP_S = 4.0
 
@@ -119,9 +122,9 @@ def measure(  # noqa: PLR0913 - one run's settings
     ex = SingleThreadedExecutor(context=context)
     ex.add_node(node)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + (60 if stand_in in OUTPUTS else 3)
         while node.count_subscribers("input_speed") == 0 and time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.05)
+            ex.spin_once(timeout_sec=0.05)  # (the timer and sleep stand-ins never subscribe)
         next_send = time.monotonic()
 
         def feed(until: float) -> None:
@@ -198,8 +201,9 @@ def main(argv=None) -> int:
         "--floor",
         action="store_true",
         help="also run the stand-ins of benchmarks/node_floor.py (io: the node without its "
-        "pipeline; bare: a plain rclpy node with the same I/O), alternating with the twin, "
-        "and print the medians of each",
+        "pipeline; bare: a plain rclpy node with the same I/O; timer: an rclpy timer alone; "
+        "sleep: a Python loop waking at 100 Hz), alternating with the twin, and print the "
+        "medians of each",
     )
     args = ap.parse_args(argv)
     # the caller's ROS_DOMAIN_ID when set (engineers sharing a machine each have one),
@@ -207,7 +211,7 @@ def main(argv=None) -> int:
     domain = int(os.environ.get("ROS_DOMAIN_ID") or random.SystemRandom().randint(1, 101))
     lifes = {"on": [True], "off": [False], "both": [False, True]}[args.life]
     vibs = {"on": [True], "off": [False], "both": [False, True]}[args.vibration]
-    stand_ins = ("twin", "io", "bare") if args.floor else ("twin",)
+    stand_ins = ("twin", "io", "bare", "timer", "sleep") if args.floor else ("twin",)
     rows = [
         measure(rpm, args.seconds, args.torque, domain, life, vib, who)
         for rpm in args.rpm
@@ -236,7 +240,7 @@ def main(argv=None) -> int:
                         r["cpu_%"]
                         for r in rows
                         if (r["rpm"], r["life"], r["stand_in"]) == (rpm, life, who)
-                        and r["rate_hz"] > 1.0
+                        and (r["rate_hz"] > 1.0 or who not in OUTPUTS)
                     ]
                     if mine:
                         line.append(f"{who} {statistics.median(mine):.1f} %")

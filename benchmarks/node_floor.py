@@ -15,8 +15,13 @@ node's CPU share is made of:
   (the EventsExecutor), the two inputs as batched raw subscriptions, a 100 Hz timer that
   takes them and publishes the same captured messages on the same topics. The floor of
   any rclpy node doing this node's I/O on this machine.
+* ``timer``: an rclpy node on the same executor with a 100 Hz timer that does nothing
+  (no subscription, no publisher): what waking 100 times a second through rclpy costs.
+* ``sleep``: no ROS: a Python loop that sleeps to the next 10 ms deadline: what waking
+  100 times a second costs a Python process on this machine.
 
-Usage: ``python benchmarks/node_floor.py {io,bare} [--rpm R] [--torque T] --ros-args ...``.
+Usage: ``python benchmarks/node_floor.py {io,bare,timer,sleep} [--rpm R] [--torque T]
+--ros-args ...``.
 """
 
 from __future__ import annotations
@@ -132,19 +137,55 @@ def serve_bare(argv: list[str], rpm: float, torque: float) -> None:
         rclpy.try_shutdown()
 
 
+def serve_timer(argv: list[str]) -> None:
+    """An rclpy node whose only entity is a 100 Hz timer that does nothing."""
+    import rclpy
+
+    from planetary_twin.ros.executor import make_executor, spin_until_shutdown
+
+    rclpy.init(args=argv)
+    node = rclpy.create_node("planetary_twin_timer")
+    node.create_timer(0.01, lambda: None)
+    executor = make_executor(node.context)
+    executor.add_node(node)
+    try:
+        spin_until_shutdown(executor, node.context)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def serve_sleep() -> None:
+    """A Python loop waking at every 10 ms deadline until SIGINT or SIGTERM."""
+    import signal
+    import time
+
+    stop = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.append(True))
+    deadline = time.monotonic()
+    while not stop:
+        deadline += 0.01
+        time.sleep(max(0.0, deadline - time.monotonic()))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command line entry point."""
     argv = list(sys.argv[1:] if argv is None else argv)
     ros = argv[argv.index("--ros-args") :] if "--ros-args" in argv else []
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("mode", choices=("io", "bare"))
+    ap.add_argument("mode", choices=("io", "bare", "timer", "sleep"))
     ap.add_argument("--rpm", type=float, default=100.0)
     ap.add_argument("--torque", type=float, default=500.0, help="N m (default 500)")
     args = ap.parse_args(argv[: len(argv) - len(ros)])
     if args.mode == "io":
         serve_io(["node_floor", *ros])
-    else:
+    elif args.mode == "bare":
         serve_bare(["node_floor", *ros], args.rpm, args.torque)
+    elif args.mode == "timer":
+        serve_timer(["node_floor", *ros])
+    else:
+        serve_sleep()
     return 0
 
 
