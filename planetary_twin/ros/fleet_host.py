@@ -9,6 +9,10 @@ stays its own :class:`planetary_twin.ros.node.TwinNode` named ``planetary_twin``
 namespace: its own parameters (a parameter file keyed ``/gb3/planetary_twin:`` or
 ``/**:`` applies as to a node alone), topics, services, diagnostics
 (``/gb3/planetary_twin: model``, its ``hardware_id``), recording and life state.
+The twins on the wall clock are ticked together, one wake-up of the process per output
+period, and share the process's compute budget
+(:class:`planetary_twin.ros.shared_tick.SharedTick`); twins on sim time keep their own
+timers.
 
 One twin's failure does not stop the others: a twin that cannot start (bad config or
 parameter) is logged and left out; a twin whose callback raises while running is taken
@@ -104,6 +108,7 @@ class FleetHost:
 
         from planetary_twin.ros.executor import make_executor
         from planetary_twin.ros.node import NODE_NAME, TwinNode
+        from planetary_twin.ros.shared_tick import SharedTick
 
         self.context = context
         self.log = rclpy.logging.get_logger("planetary_twin_fleet")
@@ -131,7 +136,11 @@ class FleetHost:
                 continue
             twin.on_error = self._on_error
             self.twins[ns] = twin
-        self._share_thread()
+        self.shared_tick = SharedTick(skip=lambda twin: twin in self._retiring)
+        self._regroup = False
+        for twin in self.twins.values():
+            twin.on_period_change = self._on_period_change
+        self.shared_tick.arrange(list(self.twins.values()))
         sim = any(t.uses_sim_time for t in self.twins.values())
         self.executor = make_executor(context, executor_kind, sim_time=sim)
         for twin in self.twins.values():
@@ -164,26 +173,27 @@ class FleetHost:
         except Exception:
             pass
 
-    def _share_thread(self) -> None:
-        """Each twin's compute budget: its share of the one thread that runs them all.
-
-        Each budget alone is ``max_compute_fraction`` of the time since the twin's last
-        tick: with n twins on one thread that would let them take n times that between
-        them, each tick of each twin making the next ones later (8 twins at 1500 rpm in
-        2 processes published mesh_forces at 0.1 Hz). A share of 1/n keeps the ticks
-        coming; what the thread cannot simulate is skipped and counted as lag.
-        """
-        for twin in self.twins.values():
-            twin.compute_share = 1.0 / len(self.twins)
+    def _on_period_change(self, twin) -> None:
+        """A twin's output_rate_hz changed (a parameter callback): regroup after it."""
+        self._regroup = True
 
     def _reap(self) -> None:
+        """Remove the twins taken out; regroup the shared ticks when the twins or their
+        periods changed (here, between two callbacks)."""
+        if not (self._retiring or self._regroup):
+            return
+        gone = []
         while self._retiring:
             twin = self._retiring.pop()
             self.twins.pop(twin.get_namespace(), None)
+            gone.append(twin)
+        self._regroup = False
+        # before the nodes go: a shared timer may be on one of them
+        self.shared_tick.arrange(list(self.twins.values()))
+        for twin in gone:
             self.executor.remove_node(twin)
             twin.close()
             twin.destroy_node()
-            self._share_thread()
 
     def spin(self) -> None:
         """Run the twins until the context shuts down (SIGINT, SIGTERM)."""
@@ -202,6 +212,7 @@ class FleetHost:
     def close(self) -> None:
         """Finish every recording, destroy the nodes and the executor."""
         self._reap()
+        self.shared_tick.close()
         for twin in self.twins.values():
             try:
                 twin.close()

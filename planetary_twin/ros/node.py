@@ -28,6 +28,7 @@ from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
@@ -47,6 +48,7 @@ from planetary_twin.ros.executor import (
 )
 from planetary_twin.twin import diagnostics, messages
 from planetary_twin.twin import node_params as params
+from planetary_twin.twin.budget import tick_budget
 from planetary_twin.twin.pipeline import OUTPUT_TYPES, PipelineSettings, TwinPipeline
 from planetary_twin.twin.runner import SPEED, TORQUE
 from planetary_twin.vibration.hook import VibrationSettings, attach_vibration, output_topics
@@ -156,7 +158,12 @@ class TwinNode(Node):
         #: set by planetary_twin.ros.fleet_host): the compute budget of a tick is
         #: max_compute_fraction x share of the time since the last tick, so that the
         #: twins of a process together stay within max_compute_fraction of its thread.
+        #: Not used once the twin is ticked by a shared timer (hand_over_tick), which
+        #: gives each tick its budget (planetary_twin.ros.shared_tick).
         self.compute_share = 1.0
+        #: Called as ``on_period_change(node)`` when output_rate_hz changes on a twin
+        #: whose tick was handed over (hand_over_tick), instead of a new own timer.
+        self.on_period_change: Callable[[TwinNode], None] | None = None
         #: Called as ``on_error(node, exc)`` when a callback of this twin raises; None:
         #: the exception goes on to the executor (main() then exits 1). A process that
         #: hosts several twins (planetary_twin.ros.fleet_host) takes the twin out alone.
@@ -258,7 +265,9 @@ class TwinNode(Node):
                 target=self._watch_offered_qos, args=(watched,), daemon=True
             )
             self._qos_thread.start()
-        self._timer = self.create_timer(1.0 / v["output_rate_hz"], self._on_tick)
+        self._timer: Timer | None = self.create_timer(
+            1.0 / v["output_rate_hz"], self._on_tick
+        )
         # backward jumps restart the twin; the first forward one (the first /clock on sim
         # time) runs the first tick at once: inputs that came before any clock are applied
         # at the first clock's time, as the replay does, not at a later timer tick (a timer
@@ -304,6 +313,16 @@ class TwinNode(Node):
         """Alarm thresholds of the diagnostics."""
         return self.pipeline.settings.thresholds
 
+    @property
+    def output_period_s(self) -> float:
+        """The output period [s] (1 / output_rate_hz)."""
+        return 1.0 / self._values["output_rate_hz"]
+
+    @property
+    def compute_fraction(self) -> float:
+        """max_compute_fraction: the share of the wall time the model may compute [-]."""
+        return self._values["max_compute_fraction"]
+
     # -- parameters --------------------------------------------------------------------
     def _on_set_parameters(self, changes) -> SetParametersResult:
         new = dict(self._values)
@@ -343,9 +362,21 @@ class TwinNode(Node):
         if self.vibration is not None:
             self.vibration.update(VibrationSettings.from_parameters(new))
         if new["output_rate_hz"] != old["output_rate_hz"]:
+            if self._timer is None:  # ticked by a shared timer: its owner regroups
+                if self.on_period_change is not None:
+                    self.on_period_change(self)
+                return
             self._timer.cancel()
             self.destroy_timer(self._timer)
             self._timer = self.create_timer(1.0 / new["output_rate_hz"], self._on_tick)
+
+    def hand_over_tick(self) -> None:
+        """Stop this twin's own output timer: a shared timer calls :meth:`tick` from now
+        on (planetary_twin.ros.shared_tick; several twins ticked in one wake-up)."""
+        if self._timer is not None:
+            self._timer.cancel()
+            self.destroy_timer(self._timer)
+            self._timer = None
 
     # -- inputs ------------------------------------------------------------------------
     def _input_callback(self, channel: str):
@@ -505,8 +536,25 @@ class TwinNode(Node):
 
     # -- outputs -----------------------------------------------------------------------
     def _on_tick(self) -> None:
+        self.tick()
+
+    def tick(self, now_ns: int | None = None, budget_s: float | None = None) -> None:
+        """One output tick: take the inputs, run the due tick, publish and record.
+
+        Parameters
+        ----------
+        now_ns : int, optional
+            The node clock's time of the tick [ns] (a shared timer reads it once for
+            all its twins); default: now.
+        budget_s : float, optional
+            The model's compute budget [s] when ``skip_ahead`` is on (a shared timer's
+            share, planetary_twin.twin.budget.SharedBudget); default: this twin's own,
+            ``max_compute_fraction`` x ``compute_share`` of the time since its last tick.
+
+        An exception goes to :attr:`on_error` when set, else on to the caller.
+        """
         try:
-            self._tick()
+            self._tick(now_ns, budget_s)
         except Exception as exc:
             if not self.context.ok():  # SIGINT shut the context down during the tick (a
                 return  # publish then fails): the end of the spin, not the twin's failure
@@ -514,24 +562,24 @@ class TwinNode(Node):
                 raise
             self.on_error(self, exc)
 
-    def _tick(self) -> None:
+    def _tick(self, now_ns: int | None, budget_s: float | None) -> None:
         clock = self.get_clock()
-        now_ns = clock.now().nanoseconds
+        if now_ns is None:
+            now_ns = clock.now().nanoseconds
         sim = isinstance(clock, ROSClock) and clock.ros_time_is_active  # a node's is
         if self.batcher is not None:
             self.batcher.drain(now_ns, wall_clock=not sim)
         self._take_accelerometer(now_ns, wall_clock=not sim)
         wall = time.perf_counter()
         period = 1.0 / self._values["output_rate_hz"]
-        since = period if self._last_tick_wall is None else wall - self._last_tick_wall
+        since = None if self._last_tick_wall is None else wall - self._last_tick_wall
         self._last_tick_wall = wall
         budget = None
         if self._values["skip_ahead"]:
-            budget = (
-                self._values["max_compute_fraction"]
-                * self.compute_share
-                * min(max(since, period), max(period, 0.5))
-            )
+            budget = budget_s
+            if budget is None:
+                fraction = self._values["max_compute_fraction"]
+                budget = tick_budget(fraction, self.compute_share, since, period)
         outputs = self.pipeline.tick(now_ns, budget_s=budget)
         if not self.recording.active:
             for key, data in outputs:

@@ -1,0 +1,113 @@
+"""The compute budget of a live tick: how long the model may compute before it skips.
+
+A twin alone (:func:`tick_budget`): ``max_compute_fraction`` x ``share`` of the wall time
+since its previous tick (at least one output period, at most 0.5 s, or one period when
+that is longer). The runner skips model time when its measured cost times the interval
+to simulate exceeds it (:meth:`planetary_twin.twin.runner.TwinRunner.advance_to`).
+
+Twins ticked one after another in one wake-up (:class:`SharedBudget`, the fleet host's
+shared tick): they pool their budgets. At the wake-up the pool is the sum of the twins'
+entitlements (each ``max_compute_fraction / n`` of the thread, ``n`` the twins of the
+process) times the wall time since the group's previous wake-up (bounded as above);
+each twin in turn gets what is left of the pool divided by the twins still to tick, it
+included. A twin that needs less than its part leaves the rest to the twins after it;
+one that needs more takes only its part; model time is skipped only when the pool
+itself runs out, i.e. when the process as a whole cannot keep up. Everything the thread
+does in the wake-up (the model, the listeners, encoding, publishing, recording) is paid
+from the pool, since it is the thread's time that is shared. The rule is ROS-free:
+``clock`` is injectable and the tests drive it by hand.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+
+#: Longest wall time a tick's budget counts since the previous tick [s] (a twin that
+#: was starved for seconds does not get seconds at once).
+MAX_WINDOW_S = 0.5
+
+
+def budget_window(since_s: float | None, period_s: float) -> float:
+    """The wall time a budget is a fraction of [s]: ``since_s`` bounded to
+    [period, max(period, 0.5 s)]; one period for the first tick (``since_s`` None)."""
+    if since_s is None:
+        return period_s
+    return min(max(since_s, period_s), max(period_s, MAX_WINDOW_S))
+
+
+def tick_budget(fraction: float, share: float, since_s: float | None, period_s: float) -> float:
+    """A twin's budget for one tick [s]: ``fraction x share x budget_window(since_s)``.
+
+    Parameters
+    ----------
+    fraction : float
+        ``max_compute_fraction`` [-].
+    share : float
+        The twin's share of its thread [-] (1 alone, 1/n for n twins on one thread that
+        keep their own timers).
+    since_s : float or None
+        Wall time since the twin's previous tick [s]; None for the first.
+    period_s : float
+        Output period [s].
+    """
+    return fraction * share * budget_window(since_s, period_s)
+
+
+class SharedBudget:
+    """The pooled budget of the twins ticked together in one wake-up.
+
+    Parameters
+    ----------
+    clock : callable, optional
+        Monotonic wall clock [s] (default ``time.perf_counter``).
+
+    Examples
+    --------
+    Three twins, each entitled to 0.8 / 3 of the thread, a 10 ms period: the pool is
+    8 ms. The first gets 8 / 3 ms; if it spends 1 ms, the second gets (8 - 1) / 2 ms.
+
+    >>> t = [0.0]
+    >>> b = SharedBudget(clock=lambda: t[0])
+    >>> round(b.start([0.8 / 3] * 3, 0.01) * 1e3, 6)
+    8.0
+    >>> round(b.next(3) * 1e3, 6)
+    2.666667
+    >>> t[0] += 0.001
+    >>> round(b.next(2) * 1e3, 6)
+    3.5
+    """
+
+    def __init__(self, clock: Callable[[], float] = time.perf_counter) -> None:
+        self._clock = clock
+        self._last_start: float | None = None
+        self._started = 0.0
+        #: The pool of the current wake-up [s].
+        self.pool_s = 0.0
+
+    def start(self, entitlements: Iterable[float], period_s: float) -> float:
+        """Open a wake-up; return its pool [s].
+
+        Parameters
+        ----------
+        entitlements : iterable of float
+            Each twin's share of the thread it may compute for, ``max_compute_fraction /
+            n`` (``n``: the twins of the process) [-].
+        period_s : float
+            The group's output period [s].
+        """
+        now = self._clock()
+        since = None if self._last_start is None else now - self._last_start
+        self._last_start = self._started = now
+        self.pool_s = sum(entitlements) * budget_window(since, period_s)
+        return self.pool_s
+
+    def next(self, left: int) -> float:
+        """The budget of the next twin [s]: what is left of the pool over ``left``, the
+        twins still to tick in this wake-up (it included); never negative."""
+        spent = self._clock() - self._started
+        return max(self.pool_s - spent, 0.0) / max(left, 1)
+
+    def reset(self) -> None:
+        """Forget the previous wake-up (the group changed: its next window is one period)."""
+        self._last_start = None
