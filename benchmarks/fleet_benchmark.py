@@ -19,7 +19,14 @@ measures over a few seconds:
 * forces_hz     mesh_forces received per second, per twin: the lowest;
 * diag_hz       diagnostics reports per second per twin, told apart by the status name
                 ``/gbI/planetary_twin: model`` (the lowest);
-* rss_MB        resident memory of the twins' processes, in all and per twin.
+* rss_MB        resident memory of the twins' processes, in all and per twin;
+* per run also: the model time skipped by each twin, each twin's real-time factor in
+                its last window, and the CPU all the model time would have taken
+                (CPU in all x twin-seconds / twin-seconds simulated): how short the
+                machine is when twins skip.
+
+``--param NAME:=VALUE`` (repeatable) sets a parameter of every twin
+(``max_compute_fraction:=1.0``: the budget's share of the wall time).
 
 ``--memory``: resident memory of one shared process with 1, 4 and 8 twins, and the
 memory per additional twin (the slope). ``--node``: the node alone at 100 rpm with life
@@ -30,7 +37,7 @@ every table: the machine is shared, CPU figures mean little without it.
 Usage (package importable, e.g. PYTHONPATH=.):
     python benchmarks/fleet_benchmark.py [--twins 1 8 16] [--rpm 1500] [--processes P]
         [--modes each shared] [--warmup 8] [--seconds 10] [--memory] [--node]
-        [--node-only]
+        [--node-only] [--param NAME:=VALUE ...]
 Prints tables; asserts nothing (timings depend on the machine).
 """
 
@@ -308,6 +315,7 @@ def measure(
         rss = sum(_rss_mb(p) for p in pids)
         feeder.feed(1.2, rpm * RPM, torque)  # one more report carries the lag to the end
         skipped = [b - a for a, b in zip(lag0, feeder.lag())]
+        rtf = [float(m.get("real_time_factor", "nan")) for m in feeder.model]
     finally:
         _stop(procs)
         feeder.close()
@@ -319,6 +327,11 @@ def measure(
         "cpu_twin_%": 100.0 * cpu / wall / n,
         "skipped_max_s": max(skipped),
         "skipped_sum_s": sum(skipped),
+        "skipped_s": skipped,
+        # the CPU all the model time would have taken, at the CPU per model second
+        # simulated (the skipped time is measured between two 1 Hz reports: +-1 s)
+        "cpu_needed_%": 100.0 * cpu / wall * n * wall / max(n * wall - sum(skipped), 1e-9),
+        "rtf": rtf,
         "forces_min_hz": min((b - a) / wall for a, b in zip(f0, f1)),
         "diag_min_hz": min((b - a) / wall for a, b in zip(d0, d1)),
         "rss_all_MB": rss,
@@ -414,6 +427,13 @@ def main(argv=None) -> int:
     ap.add_argument("--memory", action="store_true", help="RSS per additional twin")
     ap.add_argument("--node", action="store_true", help="the node alone at 100 rpm")
     ap.add_argument("--node-only", action="store_true", help="only the node at 100 rpm")
+    ap.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="a parameter for every twin (repeatable), e.g. max_compute_fraction:=1.0",
+    )
     args = ap.parse_args(argv)
     print(
         f"fleet benchmark {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}: "
@@ -435,10 +455,27 @@ def main(argv=None) -> int:
                 continue  # one twin in one process either way
             rows.append(
                 measure_retry(
-                    mode, n, args.processes, args.rpm, args.torque, args.warmup, args.seconds
+                    mode,
+                    n,
+                    args.processes,
+                    args.rpm,
+                    args.torque,
+                    args.warmup,
+                    args.seconds,
+                    [x for p in args.param for x in ("-p", p)],
                 )
             )
             _fleet_table(rows[-1:])
+            print("skipped per twin [s]: " + " ".join(f"{x:.2f}" for x in rows[-1]["skipped_s"]))
+            print(
+                "real-time factor per twin, last window: "
+                + " ".join(f"{x:.1f}" for x in rows[-1]["rtf"])
+            )
+            print(
+                f"CPU the model time of all twins would take at this CPU per simulated "
+                f"second: {rows[-1]['cpu_needed_%']:.0f} % ({os.cpu_count()} CPUs)"
+            )
+            print(flush=True)
     print("all runs:")
     _fleet_table(rows)
     return 0

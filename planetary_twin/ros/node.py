@@ -265,9 +265,7 @@ class TwinNode(Node):
                 target=self._watch_offered_qos, args=(watched,), daemon=True
             )
             self._qos_thread.start()
-        self._timer: Timer | None = self.create_timer(
-            1.0 / v["output_rate_hz"], self._on_tick
-        )
+        self._timer: Timer | None = self.create_timer(1.0 / v["output_rate_hz"], self._on_tick)
         # backward jumps restart the twin; the first forward one (the first /clock on sim
         # time) runs the first tick at once: inputs that came before any clock are applied
         # at the first clock's time, as the replay does, not at a later timer tick (a timer
