@@ -65,9 +65,9 @@ class SharedTick:
         self.wakeups = 0
 
     @property
-    def groups(self) -> list[list]:
-        """The twins of each group, in tick order (for callers and tests)."""
-        return [list(g.twins) for g in self._groups]
+    def groups(self) -> list[tuple[float, list]]:
+        """Each group's output period [s] and twins in tick order (for callers, tests)."""
+        return [(g.period_s, list(g.twins)) for g in self._groups]
 
     def arrange(self, twins: Sequence, process_twins: int | None = None) -> None:
         """(Re)build the groups from ``twins`` (in tick order).

@@ -193,9 +193,20 @@ def test_three_twins_in_one_process_keep_apart_and_survive_each_other(tmp_path):
         assert {f"/gb{i}/input_torque", f"/gb{i}/mesh_forces", "/diagnostics"} <= topics
 
 
+def _spin(host, until, deadline):
+    while not until() and time.monotonic() < deadline:
+        host.executor.spin_once(timeout_sec=0.05)
+        host._reap()
+    return until()
+
+
 def test_a_twin_that_fails_while_running_is_taken_out_alone():
-    """In one process (FleetHost, no subprocess): twin /a's tick raises; /a publishes a
-    last ERROR diagnostic and is taken out, /b goes on ticking."""
+    """In one process (FleetHost, no subprocess): both twins ticked by one shared timer
+    (on /a, the first); /a's tick raises; /a publishes a last ERROR diagnostic and is
+    taken out, /b goes on ticking, on a shared timer of its own now, and follows a
+    change of its output rate."""
+    from rclpy.parameter import Parameter
+
     from planetary_twin.ros.fleet_host import FleetHost
 
     before = shm_segments()
@@ -204,24 +215,68 @@ def test_a_twin_that_fails_while_running_is_taken_out_alone():
     try:
         host = FleetHost(["/a", "/b"], context)
         a, b = host.twins["/a"], host.twins["/b"]
+        assert host.shared_tick.groups == [(0.01, [a, b])]  # one timer, 100 Hz, in order
+        assert a._timer is None and b._timer is None  # their own timers handed over
+        deadline = time.monotonic() + 30.0  # a hang guard
+        assert _spin(
+            host, lambda: min(a.published["diagnostics"], b.published["diagnostics"]) > 0, deadline
+        ), "the shared timer did not tick both twins"
 
         def boom(*_args, **_kwargs):
             raise RuntimeError("boom")
 
         a.pipeline.tick = boom
         diag_a = a.published["diagnostics"]
-        deadline = time.monotonic() + 30.0  # a hang guard
-        while "/a" not in host.failed and time.monotonic() < deadline:
-            host.executor.spin_once(timeout_sec=0.05)
-            host._reap()
-        assert "/a" in host.failed and "boom" in host.failed["/a"], host.failed
+        assert _spin(host, lambda: "/a" in host.failed, deadline)
+        assert "boom" in host.failed["/a"], host.failed
         assert list(host.twins) == ["/b"]
+        assert host.shared_tick.groups == [(0.01, [b])]  # the timer moved off /a's node
         assert a.published["diagnostics"] == diag_a + 1  # the last report, ERROR
         diag_b = b.published["diagnostics"]
-        while b.published["diagnostics"] == diag_b and time.monotonic() < deadline:
-            host.executor.spin_once(timeout_sec=0.05)
-        assert b.published["diagnostics"] > diag_b, "/b stopped with /a"
+        assert _spin(host, lambda: b.published["diagnostics"] > diag_b, deadline), (
+            "/b stopped with /a"
+        )
         assert host.status() == 1
+
+        # a new output rate: the twin is regrouped (between callbacks), not given a
+        # timer of its own besides the shared one
+        assert b.set_parameters([Parameter("output_rate_hz", value=50.0)])[0].successful
+        host._reap()
+        assert host.shared_tick.groups == [(0.02, [b])] and b._timer is None
+        wakeups = host.shared_tick.wakeups
+        assert _spin(host, lambda: host.shared_tick.wakeups > wakeups + 2, deadline)
+    finally:
+        if host is not None:
+            host.close()
+        rclpy.try_shutdown(context=context)
+        remove_new_shm(before)
+
+
+def test_twins_on_sim_time_keep_their_own_timers_in_a_shared_process(tmp_path):
+    """/wall on the wall clock is ticked by the shared timer; /sim, on sim time (a
+    parameter file keyed by its name), keeps its own timer on its /clock and its 1/n
+    share of the thread."""
+    from planetary_twin.ros.fleet_host import FleetHost
+
+    params = tmp_path / "sim.yaml"
+    params.write_text("/sim/planetary_twin:\n  ros__parameters:\n    use_sim_time: true\n")
+    before = shm_segments()
+    context = rclpy.Context()
+    rclpy.init(
+        context=context,
+        args=["fleet", "--ros-args", "--params-file", str(params)],
+        domain_id=own_domain(91),
+    )
+    host = None
+    try:
+        host = FleetHost(["/wall", "/sim"], context)
+        wall, sim = host.twins["/wall"], host.twins["/sim"]
+        assert sim.uses_sim_time and not wall.uses_sim_time
+        assert host.shared_tick.groups == [(0.01, [wall])]
+        assert wall._timer is None and sim._timer is not None
+        assert sim.compute_share == 0.5
+        assert _spin(host, lambda: wall.published["diagnostics"] > 0, time.monotonic() + 30)
+        assert sim.published["diagnostics"] == 0  # no /clock: its timer never fires
     finally:
         if host is not None:
             host.close()
