@@ -15,11 +15,9 @@ takes that twin out alone (its ``on_error``), the others of the wake-up go on.
 The twins of a wake-up share its compute budget
 (:class:`planetary_twin.twin.budget.SharedBudget`): a pool of the sum of their
 entitlements (``max_compute_fraction / n`` each, n the twins of the process) times the
-wall time since the group's last wake-up; each twin's model gets what is left of it,
-less the overheads (the tick's wall time besides the model, measured) of the twins still
-to tick, over their number. A twin that needs less leaves its time to the others, and
-model time is skipped only when the process as a whole cannot keep up, by every twin
-alike whatever its place in the order.
+wall time since the group's last wake-up; each twin's model gets what is left of it
+over the twins still to tick, so that a twin that needs less leaves its time to the
+others and model time is skipped only when the process as a whole cannot keep up.
 
 Twins on sim time keep their own timers (on their /clock, which each twin's node
 follows by itself; their first /clock runs their first tick at once) and their share
@@ -109,15 +107,15 @@ class SharedTick:
             return
         now_ns = group.owner.get_clock().now().nanoseconds
         budget = group.budget
-        entitled = [t.compute_fraction * self._entitled[t] for t in twins]
-        budget.start(twins, entitled, group.period_s)
-        for i, twin in enumerate(twins):
-            if self._skip(twin):  # taken out during this wake-up: not ticked again
-                continue
-            counters = twin.runner.counters
-            model_before = counters.compute_s
-            twin.tick(now_ns, budget.next(i))
-            budget.done(i, counters.compute_s - model_before)
+        budget.start([t.compute_fraction * self._entitled[t] for t in twins], group.period_s)
+        left = len(twins)
+        for twin in twins:
+            if not self._skip(twin):  # (one taken out during this wake-up: not ticked)
+                counters = twin.runner.counters
+                model_before = counters.compute_s
+                twin.tick(now_ns, budget.next(left))
+                budget.done(counters.compute_s - model_before)
+            left -= 1
 
     def close(self) -> None:
         """Destroy the shared timers (the twins' nodes stay)."""

@@ -8,26 +8,25 @@ to simulate exceeds it (:meth:`planetary_twin.twin.runner.TwinRunner.advance_to`
 Twins ticked one after another in one wake-up (:class:`SharedBudget`, the fleet host's
 shared tick): they pool their budgets. At the wake-up the pool is the sum of the twins'
 entitlements (each ``max_compute_fraction / n`` of the thread, ``n`` the twins of the
-process) times the wall time since the group's previous wake-up (bounded as above).
-Everything the thread does in the wake-up is paid from the pool, since it is the
-thread's time that is shared: the model and its step listeners (what the budget
-bounds) and the rest of each tick (taking the inputs, window outputs, encoding,
-publishing, recording: each twin's *overhead*, measured at every tick, a moving
-average slow to rise). Each twin in turn gets for its model what is left of the pool, less the
-overheads of the twins still to tick (it included), divided by their number. A twin
-that needs less than its part leaves the rest to the twins after it; one that needs
-more takes only its part; model time is skipped only when the pool runs out, i.e. when
-the process as a whole cannot keep up, and then every twin of the wake-up skips alike
-whatever its place in the order (each still simulates a tenth of its equal share, so
-that none stops) (without the overheads reserved, each twin's overhead
-came out of the budgets of the twins after it: the last of 8 skipped three times what
-the first did). The rule is ROS-free: ``clock`` is injectable and the tests drive it.
+process) times the wall time since the group's previous wake-up (bounded as above):
+with the defaults, the model may compute for 0.8 of the process's wall time, as a twin
+alone for 0.8 of its own. Each twin in turn gets what is left of the pool (the model
+time of the twins before it in this wake-up taken off) divided by the twins still to
+tick, it included, and at least a tenth of its equal share. A twin that needs less
+than its part leaves the rest to the twins after it; one that needs more takes only
+its part; model time is skipped only when the pool runs out, i.e. when the process as
+a whole cannot keep up. As for a twin alone, the budget bounds the model (the stepper
+and its step listeners: the runner's ``compute_s``); the rest of each tick (taking the
+inputs, encoding, publishing, recording) comes on top, and is not taken off the pool
+(counting it there, the twins after each one paid for its overhead: the last of 8
+skipped up to five times what the first did on a loaded machine). The rule is ROS-free:
+``clock`` is injectable and the tests drive it.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 
 #: Longest wall time a tick's budget counts since the previous tick [s] (a twin that
 #: was starved for seconds does not get seconds at once).
@@ -70,90 +69,60 @@ class SharedBudget:
 
     Examples
     --------
-    Three twins, each entitled to 0.8 / 3 of the thread, a 10 ms period, no overhead
-    measured yet: the pool is 8 ms and the first twin's model gets 8 / 3 ms. If its tick
-    takes 1 ms, of which 0.2 ms besides the model, the second gets (8 - 1 - 2 x 0.2) / 2
-    ms (the second's and third's overheads estimated as the first's).
+    Three twins, each entitled to 0.8 / 3 of the thread, a 10 ms period: the pool is
+    8 ms and the first twin gets 8 / 3 ms. If its model computes for 1 ms, the second
+    gets (8 - 1) / 2 ms.
 
-    >>> t = [0.0]
-    >>> b = SharedBudget(clock=lambda: t[0])
-    >>> round(b.start(["a", "b", "c"], [0.8 / 3] * 3, 0.01) * 1e3, 6)
+    >>> b = SharedBudget(clock=lambda: 0.0)
+    >>> round(b.start([0.8 / 3] * 3, 0.01) * 1e3, 6)
     8.0
-    >>> round(b.next(0) * 1e3, 6)
+    >>> round(b.next(3) * 1e3, 6)
     2.666667
-    >>> t[0] += 0.001
-    >>> b.done(0, model_s=0.0008)
-    >>> round(b.next(1) * 1e3, 6)
-    3.3
+    >>> b.done(0.001)
+    >>> round(b.next(2) * 1e3, 6)
+    3.5
     """
 
-    #: Weights of the newest measurement in the overheads' moving average [-]: slow to
-    #: rise (the once-a-window outputs, a preempted thread: spikes that would reserve
-    #: the pool away from the twins' models), quick to fall.
-    RISE_WEIGHT = 0.05
-    FALL_WEIGHT = 0.3
-    #: The least model budget of a twin, as a part of its equal share of the pool [-]:
-    #: even when the pool has run out, each twin simulates a little of its interval, so
-    #: that its time line goes on and its measured cost stays current (with no budget
-    #: at all the runner simulates nothing and never measures its cost again).
+    #: The least budget of a twin, as a part of its equal share of the pool [-]: even
+    #: when the pool has run out, each twin simulates a little of its interval, so that
+    #: its time line goes on and its measured cost stays current (with no budget at all
+    #: the runner simulates nothing and never measures its cost again).
     FLOOR = 0.1
 
     def __init__(self, clock: Callable[[], float] = time.perf_counter) -> None:
         self._clock = clock
         self._last_start: float | None = None
-        self._started = 0.0
-        self._turn_started = 0.0
-        self._keys: list = []
-        #: The overhead of each twin per tick [s] (moving average), by key.
-        self.overhead_s: dict = {}
-        #: The pool of the current wake-up [s].
+        self._n = 1
+        #: The pool of the current wake-up [s], and the model time spent from it [s].
         self.pool_s = 0.0
+        self.spent_s = 0.0
 
-    def start(self, keys: Sequence, entitlements: Iterable[float], period_s: float) -> float:
+    def start(self, entitlements: Sequence[float], period_s: float) -> float:
         """Open a wake-up; return its pool [s].
 
         Parameters
         ----------
-        keys : sequence
-            The twins in tick order (any hashable: their overheads are kept by key).
-        entitlements : iterable of float
-            Each twin's share of the thread it may compute for, ``max_compute_fraction /
-            n`` (``n``: the twins of the process) [-].
+        entitlements : sequence of float
+            Each twin's share of the thread its model may compute for,
+            ``max_compute_fraction / n`` (``n``: the twins of the process) [-].
         period_s : float
             The group's output period [s].
         """
         now = self._clock()
         since = None if self._last_start is None else now - self._last_start
-        self._last_start = self._started = now
-        self._keys = list(keys)
+        self._last_start = now
+        self._n = max(len(entitlements), 1)
         self.pool_s = sum(entitlements) * budget_window(since, period_s)
+        self.spent_s = 0.0
         return self.pool_s
 
-    def _overhead(self, key) -> float:
-        if key in self.overhead_s:
-            return self.overhead_s[key]
-        known = self.overhead_s.values()
-        return sum(known) / len(known) if known else 0.0  # a new twin: as the others
+    def next(self, left: int) -> float:
+        """The budget of the next twin [s], ``left`` twins still to tick (it included):
+        what is left of the pool over ``left``, at least :data:`FLOOR` of the pool over
+        the twins of the wake-up."""
+        share = (self.pool_s - self.spent_s) / max(left, 1)
+        return max(share, self.FLOOR * self.pool_s / self._n)
 
-    def next(self, index: int) -> float:
-        """The model budget of the twin at ``index`` of the wake-up's order [s]: what is
-        left of the pool, less the overheads of the twins still to tick (it included),
-        over their number; at least :data:`FLOOR` of the pool over the twins of the
-        wake-up. Call it just before that twin's tick."""
-        now = self._turn_started = self._clock()
-        left = self._keys[index:]
-        reserved = sum(self._overhead(k) for k in left)
-        share = (self.pool_s - (now - self._started) - reserved) / max(len(left), 1)
-        return max(share, self.FLOOR * self.pool_s / max(len(self._keys), 1))
-
-    def done(self, index: int, model_s: float) -> None:
-        """The twin at ``index`` has ticked, its model computing for ``model_s`` [s]:
-        the rest of its tick's wall time is its overhead."""
-        key = self._keys[index]
-        overhead = max(self._clock() - self._turn_started - model_s, 0.0)
-        old = self.overhead_s.get(key)
-        if old is None:
-            self.overhead_s[key] = overhead
-            return
-        w = self.RISE_WEIGHT if overhead > old else self.FALL_WEIGHT
-        self.overhead_s[key] = (1 - w) * old + w * overhead
+    def done(self, model_s: float) -> None:
+        """A twin has ticked, its model computing for ``model_s`` [s] of wall time."""
+        self.spent_s += max(model_s, 0.0)
