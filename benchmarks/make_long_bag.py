@@ -12,7 +12,7 @@ it is never committed (1 h at 100 Hz is about 29 MB).
 Usage (from the repository root, package importable, e.g. PYTHONPATH=.):
     python benchmarks/make_long_bag.py OUT.mcap [--config nrel5mw_stage1]
         [--duration 3600] [--rate 100] [--intensity 0.1] [--set-point 1.0]
-        [--seed 0] [--force]
+        [--seed 0] [--speed-rpm RPM --torque-nm NM] [--force]
 """
 
 from __future__ import annotations
@@ -38,8 +38,14 @@ def make_long_bag(  # noqa: PLR0913 - the benchmark's command-line options, each
     seed: int = 0,
     force: bool = False,
     progress: bool = False,
+    speed_rpm: float | None = None,
+    torque_nm: float | None = None,
 ) -> dict:
     """Write the bag; return its statistics (set point, mean, std, range, messages).
+
+    ``speed_rpm`` and ``torque_nm`` (input member) replace the config's rated duty as
+    the set point (``set_point`` still scales the torque), so that a gearbox without a
+    ``rated:`` duty (the bundled default) can be given one, e.g. 300 rpm and 1000 N·m.
 
     Raises
     ------
@@ -51,18 +57,22 @@ def make_long_bag(  # noqa: PLR0913 - the benchmark's command-line options, each
     from planetary_twin.replay.duty_bag import write_duty_bag
 
     cfg = load_config(config)
-    if cfg.rated_speed is None or cfg.rated_torque is None:
+    rated_speed = cfg.rated_speed if speed_rpm is None else speed_rpm * math.pi / 30
+    rated_torque = cfg.rated_torque if torque_nm is None else float(torque_nm)
+    if rated_speed is None or rated_torque is None:
         raise ConfigError(
-            "rated", f"{config!r} has no rated duty (rated: input_speed_rpm, input_torque_nm)"
+            "rated",
+            f"{config!r} has no rated duty (rated: input_speed_rpm, input_torque_nm): "
+            "give --speed-rpm and --torque-nm",
         )
-    speed_set, torque_set = cfg.rated_speed, set_point * cfg.rated_torque
+    speed_set, torque_set = rated_speed, set_point * rated_torque
     duty = wind_duty(
         duration_s,
         speed_set,
         torque_set,
         rate_hz=rate_hz,
         intensity=intensity,
-        limits=input_limits(cfg.rated_speed, cfg.rated_torque),
+        limits=input_limits(rated_speed, rated_torque),
         seed=seed,
     )
     count = write_duty_bag(path, duty, overwrite=force, progress=progress)
@@ -94,6 +104,8 @@ def main(argv=None) -> int:
         "--set-point", type=float, default=1.0, help="torque set point / rated (default 1)"
     )
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--speed-rpm", type=float, help="set point instead of the rated speed")
+    ap.add_argument("--torque-nm", type=float, help="set point instead of the rated torque")
     ap.add_argument("--force", action="store_true", help="overwrite an existing file")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -108,6 +120,8 @@ def main(argv=None) -> int:
             args.seed,
             args.force,
             progress=sys.stderr.isatty(),
+            speed_rpm=args.speed_rpm,
+            torque_nm=args.torque_nm,
         )
     except ConfigError as exc:
         print(f"error: {exc.key}: {exc.reason}", file=sys.stderr)

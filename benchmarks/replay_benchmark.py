@@ -21,7 +21,10 @@ The target of issue 10: 1 h of the NREL stage at rated duty in <= 1 min on one c
 Usage (package importable, e.g. PYTHONPATH=.):
     python benchmarks/replay_benchmark.py [--duration 3600] [--config nrel5mw_stage1]
         [--geometry constant|varying] [--bag FILE] [--repeat 1] [--cpu N]
-        [--baseline-root DIR]
+        [--baseline-root DIR] [--speed-rpm RPM --torque-nm NM]
+``--speed-rpm`` / ``--torque-nm`` set the duty of a gearbox without a rated one: the
+default gearbox at 300 rpm and 1000 N·m is ``--config default --speed-rpm 300
+--torque-nm 1000``.
 With ``--baseline-root`` (a checkout of the code before a change, e.g. a worktree of
 main) the same bags are replayed with the package from DIR too, alternating with this
 tree's, and both rows are printed (before / after in the same run).
@@ -146,6 +149,8 @@ def main(argv=None) -> int:
     ap.add_argument("--bag", type=Path, help="replay this bag instead of writing one")
     ap.add_argument("--repeat", type=int, default=1, help="replays of the long bag (best-of)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--speed-rpm", type=float, help="duty set point instead of the rated speed")
+    ap.add_argument("--torque-nm", type=float, help="duty set point instead of the rated torque")
     ap.add_argument(
         "--baseline-root",
         type=Path,
@@ -170,12 +175,15 @@ def main(argv=None) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="planetary_twin_replay_bench_"))
     try:
         warm = tmp / "warm.mcap"
-        make_long_bag(warm, args.config, duration_s=10.0, seed=args.seed + 1)
+        duty = {"speed_rpm": args.speed_rpm, "torque_nm": args.torque_nm}
+        make_long_bag(warm, args.config, duration_s=10.0, seed=args.seed + 1, **duty)
         if args.bag:
             bag, made = args.bag, None
         else:
             t0 = time.perf_counter()
-            made = make_long_bag(tmp / "long.mcap", args.config, args.duration, seed=args.seed)
+            made = make_long_bag(
+                tmp / "long.mcap", args.config, args.duration, seed=args.seed, **duty
+            )
             made["write_s"] = time.perf_counter() - t0
             bag = tmp / "long.mcap"
         cpus = sorted(os.sched_getaffinity(0))

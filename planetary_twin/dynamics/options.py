@@ -90,6 +90,18 @@ class StepControl:
         itself. 0 (default): the exact speed, A rebuilt at every speed change. The
         twin runs ``TWIN_SPEED_QUANTUM`` (planetary_twin.twin.pipeline); the effect on
         the results is measured in docs/dynamics.md.
+    low_speed_steps_per_mesh_period : float
+        Generalized-α only; 0 (default): off, ``steps_per_mesh_period`` is the least
+        number of steps per mesh period at every speed. Otherwise the least number where
+        the mesh harmonics are far below the top modes, at least 4 and at most
+        ``steps_per_mesh_period``: with ``h = f_max / f_mesh``, the floor is this value
+        for ``h >= LOW_SPEED_H2`` (48: below about 350 rpm on the default gearbox),
+        ``steps_per_mesh_period`` for ``h <= LOW_SPEED_H1`` (36: above about 465 rpm)
+        and falls linearly in ``log h`` between (planetary_twin.dynamics.stepper;
+        continuous in the speed). There generalized-α damps the top modes whatever the
+        step, and the step only has to follow the mesh period: fewer steps at equal
+        accuracy (docs/dynamics.md, "Fewer steps at low speed"). The twin runs
+        ``TWIN_LOW_SPEED_STEPS_PER_MESH_PERIOD`` (planetary_twin.twin.pipeline).
     fox_goodwin_steps_per_mode_period : float
         Generalized-α only; 0 (default): off. Otherwise q, at least
         ``MIN_FOX_GOODWIN_STEPS_PER_MODE_PERIOD`` (3.5; the scheme is stable below
@@ -113,6 +125,7 @@ class StepControl:
     error_limit: float = ERROR_LIMIT
     speed_quantum: float = 0.0
     fox_goodwin_steps_per_mode_period: float = 0.0
+    low_speed_steps_per_mesh_period: float = 0.0
 
     def __post_init__(self) -> None:
         if self.control not in STEP_CONTROLS:
@@ -141,6 +154,12 @@ class StepControl:
         if not (_number(sq) and 0 <= sq <= MAX_SPEED_QUANTUM):
             raise ValueError(
                 f"speed_quantum must be in [0, {MAX_SPEED_QUANTUM:g}] (0: exact), got {sq!r}"
+            )
+        low = self.low_speed_steps_per_mesh_period
+        if not (_number(low) and (low == 0 or 4 <= low <= spm)):
+            raise ValueError(
+                "low_speed_steps_per_mesh_period must be 0 (off) or a number from 4 to "
+                f"steps_per_mesh_period ({spm}), got {low!r}"
             )
         fg = self.fox_goodwin_steps_per_mode_period
         if not (

@@ -83,6 +83,10 @@ EXCITED_STEPS_PER_MODE_PERIOD = 19.0  # near resonance: steps per period of f_ma
 EXCITED_H1 = 24.0  # f_max / f_mesh below which the top modes are resolved fully
 EXCITED_H2 = 64.0  # ... above which they are left to the dissipation
 RESOLVED_STEPS_PER_MODE_PERIOD = 10.0  # from there up generalized-α steps are Newmark
+# StepControl.low_speed_steps_per_mesh_period: the floor is steps_per_mesh_period up to
+# f_max / f_mesh = LOW_SPEED_H1 and the low-speed value from LOW_SPEED_H2 on
+LOW_SPEED_H1 = 36.0
+LOW_SPEED_H2 = 48.0
 #: Step operators (A⁻¹ and the damping and stiffness operators, 4 (3N + 9)² floats:
 #: 14 kB with four planets) a Stepper keeps, the least recently used dropped first
 OPERATOR_CACHE_SIZE = 128
@@ -303,13 +307,17 @@ class Stepper:
         # (β, γ, α_m, α_f) of the last Step
         self._last_scheme: tuple[float, float, float, float] | None = None
         self._entry = None  # the compiled run_steps for this stepper's argument types
-        # time_step: the step of each speed level (the step control is fixed), and the
-        # (sun speed, dt) of the last call
+        # time_step: the step of each speed level (the step control is fixed); time_step
+        # and _step: (sun speed, dt, Ω_c, ω_sun, ω_ring, Ω_c of its level) of the last
+        # sun speed (the node and the replay ask for each speed twice or more); the
+        # width of a speed level in log ω and the error limit (both fixed with stepping)
         self._dt_levels: dict[float, float] = {}
-        self._dt_last: tuple[float, float] | None = None
-        # _step: (sun speed, (Ω_c, ω_sun, ω_ring, Ω_c of its level)) of the last call, the
-        # scheme of each step size, the load's parts (indices and per-Ω² factors)
-        self._speeds_last: tuple[float, tuple[float, float, float, float]] | None = None
+        self._speed_last: tuple[float, float, float, float, float, float] | None = None
+        quantum = float(stepping.speed_quantum)
+        self._level_h = math.log1p(quantum) if quantum != 0.0 else 0.0
+        self._error_limit = float(stepping.error_limit)
+        # _step: the scheme of each step size, the load's parts (indices and per-Ω²
+        # factors)
         self._schemes: dict[float, tuple[float, float, float, float]] = {}
         self._load_parts: tuple | None = None
         self._stats = np.zeros((2 * n, kernels.STAT_SIZE))
@@ -471,6 +479,11 @@ class Stepper:
         With ``StepControl.fox_goodwin_steps_per_mode_period`` q set:
         ``S_fg = max(steps_per_mesh_period, q h)`` where it is at most S (those steps are
         Fox-Goodwin's, :meth:`scheme_at`); continuous in the speed as S is.
+
+        With ``StepControl.low_speed_steps_per_mesh_period`` S_low set, the floor
+        ``steps_per_mesh_period`` above is ``S_low`` from ``h = LOW_SPEED_H2`` on (low
+        speed), falling to it linearly in ``log h`` from ``h = LOW_SPEED_H1``; continuous
+        in the speed too.
         """
         f = self.model.mesh_frequency(sun_speed) if self.has_teeth else None
         if not f:
@@ -478,35 +491,47 @@ class Stepper:
         h = self._f_max / f
         w = min(max(math.log(EXCITED_H2 / h) / math.log(EXCITED_H2 / EXCITED_H1), 0.0), 1.0)
         band = min(self.excited_steps_per_mesh_period, EXCITED_STEPS_PER_MODE_PERIOD * h)
-        rule = max(float(self.steps_per_mesh_period), band * w)
+        floor = float(self.steps_per_mesh_period)
+        low = self.stepping.low_speed_steps_per_mesh_period
+        if low > 0.0 and h > LOW_SPEED_H1:
+            u = min(math.log(h / LOW_SPEED_H1) / math.log(LOW_SPEED_H2 / LOW_SPEED_H1), 1.0)
+            floor -= (floor - low) * u
+        rule = max(floor, band * w)
         fg = self.stepping.fox_goodwin_steps_per_mode_period
         if fg > 0.0:
-            return min(rule, max(float(self.steps_per_mesh_period), fg * h))
+            return min(rule, max(floor, fg * h))
         return rule
 
     def speed_level(self, sun_speed: float) -> float:
         """The sun speed [rad/s] whose time step and operator A a step at ``sun_speed``
         uses: ``sun_speed`` itself, or its level of ``StepControl.speed_quantum``."""
-        quantum = self.stepping.speed_quantum
-        if quantum == 0.0 or sun_speed <= 0.0:
+        h = self._level_h  # log1p(speed_quantum), 0 for the exact speed
+        if h == 0.0 or sun_speed <= 0.0:
             return sun_speed
-        h = math.log1p(quantum)
         return math.exp(h * round(math.log(sun_speed) / h))
 
     def time_step(self, sun_speed: float) -> float:
         """Target time step at a sun speed [s] (see ``step_control``; the step of its
         :meth:`speed_level`)."""
-        last = self._dt_last
+        last = self._speed_last
         if last is not None and last[0] == sun_speed:
             return last[1]
+        return self._speed_entry(sun_speed)[1]
+
+    def _speed_entry(self, sun_speed: float) -> tuple[float, float, float, float, float, float]:
+        """``(sun_speed, dt, Ω_c, ω_sun, ω_ring, Ω_c of its level)`` at a sun speed: the
+        time step of its level and the speeds of ``model.speeds`` (ω relative to the
+        carrier), kept for the last sun speed."""
         level = self.speed_level(sun_speed)
         dt = self._dt_levels.get(level)
         if dt is None:
             if len(self._dt_levels) >= STEP_CACHE_SIZE:  # exact speeds (quantum 0)
                 self._dt_levels.clear()
             dt = self._dt_levels[level] = self._time_step(level)
-        self._dt_last = (sun_speed, dt)
-        return dt
+        omega_c, w_sun, w_ring = self.model.speeds(sun_speed)
+        omega_level = omega_c if level == sun_speed else self.model.speeds(level)[0]
+        entry = self._speed_last = (sun_speed, dt, omega_c, w_sun, w_ring, omega_level)
+        return entry
 
     def _time_step(self, sun_speed: float) -> float:
         f = self.model.mesh_frequency(sun_speed) if self.has_teeth else None
@@ -548,9 +573,23 @@ class Stepper:
         StepperError
             The stepper failed (now or earlier, until ``reset``); see ``message``.
         """
-        for name, value in (("interval", interval), ("sun_speed", sun_speed), ("torque", torque)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite, non-negative number, got {value!r}")
+        if not (  # plain floats (the node, the replay): one chained test; NaN fails it
+            interval.__class__ is float
+            and sun_speed.__class__ is float
+            and torque.__class__ is float
+            and 0.0 <= interval < math.inf
+            and 0.0 <= sun_speed < math.inf
+            and 0.0 <= torque < math.inf
+        ):
+            for name, value in (
+                ("interval", interval),
+                ("sun_speed", sun_speed),
+                ("torque", torque),
+            ):
+                if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                    raise ValueError(
+                        f"{name} must be a finite, non-negative number, got {value!r}"
+                    )
         if interval == 0:
             return
         if self.status != "ok":
@@ -609,9 +648,9 @@ class Stepper:
             }[code]
             raise StepperError(self.message)
         self._torque_time += torque * nsteps * dt
-        err = self.estimated_error
-        error_limit = float(self.stepping.error_limit)
-        if err > error_limit:
+        error_limit = self._error_limit
+        if error_limit < math.inf and self.estimated_error > error_limit:
+            err = self.estimated_error
             self.status = "failed"
             self.message = (
                 f"step control {self.step_control!r} cannot follow these inputs: "
@@ -629,13 +668,10 @@ class Stepper:
         key = (dt, sun_speed, torque, fp, self.recording.every)
         if key == self._step_key and self._step_cache is not None:
             return self._step_cache
-        speeds = self._speeds_last
+        speeds = self._speed_last  # the step and A follow the speed's level
         if speeds is None or speeds[0] != sun_speed:
-            omega_c, w_sun, w_ring = self.model.speeds(sun_speed)
-            level = self.speed_level(sun_speed)  # the step and A: the speed's level
-            omega_level = omega_c if level == sun_speed else self.model.speeds(level)[0]
-            speeds = self._speeds_last = (sun_speed, (omega_c, w_sun, w_ring, omega_level))
-        omega_c, w_sun, w_ring, omega_level = speeds[1]
+            speeds = self._speed_entry(sun_speed)
+        omega_c, w_sun, w_ring, omega_level = speeds[2:]
         a_mat, a_inv_t, c_tot_t, k_lin_t = self._operator(dt, omega_level)
         f_ext = self._load(omega_c, torque)
         tol_force = max(fp.tol * self.model.nominal_mesh_force(max(torque, 1e-9)), 1e-6)

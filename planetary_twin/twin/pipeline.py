@@ -105,6 +105,11 @@ TWIN_SPEED_QUANTUM = 1.0 / 128.0
 #: (from about 2400 rpm up on the default gearbox), the twin takes Fox-Goodwin steps
 #: (StepControl.fox_goodwin_steps_per_mode_period; docs/dynamics.md).
 TWIN_FOX_GOODWIN_STEPS_PER_MODE_PERIOD = 4.5
+#: Where the mesh harmonics are far below the top modes (below about 350 rpm on the
+#: default gearbox, tapering to the usual 24 by about 465 rpm), the twin's least steps
+#: per mesh period (StepControl.low_speed_steps_per_mesh_period; docs/dynamics.md,
+#: "Fewer steps at low speed").
+TWIN_LOW_SPEED_STEPS_PER_MESH_PERIOD = 16.0
 
 
 @dataclass
@@ -165,6 +170,11 @@ class PipelineSettings:
         ``StepControl(fox_goodwin_steps_per_mode_period=...)``: Fox-Goodwin steps where
         the step resolves the top modes with this many steps per period; default
         :data:`TWIN_FOX_GOODWIN_STEPS_PER_MODE_PERIOD` (4.5), 0: off.
+    low_speed_steps_per_mesh_period : float
+        ``StepControl(low_speed_steps_per_mesh_period=...)``: the least steps per mesh
+        period where the mesh harmonics are far below the top modes (low speed);
+        default :data:`TWIN_LOW_SPEED_STEPS_PER_MESH_PERIOD` (16), 0: off (24 at every
+        speed, as before).
     """
 
     config_file: str = ""
@@ -182,6 +192,7 @@ class PipelineSettings:
     diagnostics_period_s: float = 1.0
     excited_steps_per_mesh_period: float = TWIN_EXCITED_STEPS_PER_MESH_PERIOD
     fox_goodwin_steps_per_mode_period: float = TWIN_FOX_GOODWIN_STEPS_PER_MODE_PERIOD
+    low_speed_steps_per_mesh_period: float = TWIN_LOW_SPEED_STEPS_PER_MESH_PERIOD
     speed_format: InputFormat = field(default_factory=InputFormat)
     torque_format: InputFormat = field(default_factory=InputFormat)
     use_receive_time: bool = False
@@ -252,6 +263,7 @@ class TwinPipeline:
                     excited_steps_per_mesh_period=s.excited_steps_per_mesh_period,
                     speed_quantum=TWIN_SPEED_QUANTUM,
                     fox_goodwin_steps_per_mode_period=s.fox_goodwin_steps_per_mode_period,
+                    low_speed_steps_per_mesh_period=s.low_speed_steps_per_mesh_period,
                 ),
             )
         self.model = model
