@@ -16,8 +16,9 @@ The twins of a wake-up share its compute budget
 (:class:`planetary_twin.twin.budget.SharedBudget`): a pool of the sum of their
 entitlements (``max_compute_fraction / n`` each, n the twins of the process) times the
 wall time since the group's last wake-up; each twin's model gets what is left of it
-over the twins still to tick, so that a twin that needs less leaves its time to the
-others and model time is skipped only when the process as a whole cannot keep up.
+over the twins still to tick, and at least its equal share, so that a twin that needs
+less leaves its time to the others and model time is skipped only when the process as
+a whole cannot keep up.
 
 Twins on sim time keep their own timers (on their /clock, which each twin's node
 follows by itself; their first /clock runs their first tick at once) and their share

@@ -12,15 +12,18 @@ process) times the wall time since the group's previous wake-up (bounded as abov
 with the defaults, the model may compute for 0.8 of the process's wall time, as a twin
 alone for 0.8 of its own. Each twin in turn gets what is left of the pool (the model
 time of the twins before it in this wake-up taken off) divided by the twins still to
-tick, it included, and at least a tenth of its equal share. A twin that needs less
-than its part leaves the rest to the twins after it; one that needs more takes only
-its part; model time is skipped only when the pool runs out, i.e. when the process as
-a whole cannot keep up. As for a twin alone, the budget bounds the model (the stepper
-and its step listeners: the runner's ``compute_s``); the rest of each tick (taking the
-inputs, encoding, publishing, recording) comes on top, and is not taken off the pool
-(counting it there, the twins after each one paid for its overhead: the last of 8
-skipped up to five times what the first did on a loaded machine). The rule is ROS-free:
-``clock`` is injectable and the tests drive it.
+tick, it included, and at least its equal share (the pool over the twins of the
+wake-up: what it had with a timer of its own). A twin that needs less than its part
+leaves the rest to the twins after it; one that needs more takes only its part, and
+one that overruns it (a tick's model is not cut off inside one slice) takes nothing
+from the equal shares of the twins after it; model time is skipped only when no twin
+left any time over, i.e. when the process as a whole cannot keep up. As for a twin
+alone, the budget bounds the model (the stepper and its step listeners: the runner's
+``compute_s``); the rest of each tick (taking the inputs, encoding, publishing,
+recording) comes on top, and is not taken off the pool (counting it there, the twins
+after each one paid for its overhead: the last of 8 skipped up to five times what the
+first did on a loaded machine). The rule is ROS-free: ``clock`` is injectable and the
+tests drive it.
 """
 
 from __future__ import annotations
@@ -71,7 +74,8 @@ class SharedBudget:
     --------
     Three twins, each entitled to 0.8 / 3 of the thread, a 10 ms period: the pool is
     8 ms and the first twin gets 8 / 3 ms. If its model computes for 1 ms, the second
-    gets (8 - 1) / 2 ms.
+    gets (8 - 1) / 2 ms; if the second then overruns to 5 ms, the third still gets its
+    equal share, 8 / 3 ms.
 
     >>> b = SharedBudget(clock=lambda: 0.0)
     >>> round(b.start([0.8 / 3] * 3, 0.01) * 1e3, 6)
@@ -81,13 +85,18 @@ class SharedBudget:
     >>> b.done(0.001)
     >>> round(b.next(2) * 1e3, 6)
     3.5
+    >>> b.done(0.005)
+    >>> round(b.next(1) * 1e3, 6)
+    2.666667
     """
 
-    #: The least budget of a twin, as a part of its equal share of the pool [-]: even
-    #: when the pool has run out, each twin simulates a little of its interval, so that
-    #: its time line goes on and its measured cost stays current (with no budget at all
-    #: the runner simulates nothing and never measures its cost again).
-    FLOOR = 0.1
+    #: The least budget of a twin, as a part of its equal share of the pool [-]: 1, so
+    #: that a twin never gets less than with a timer of its own (``max_compute_fraction
+    #: / n``). With less (a tenth was tried), the twins late in the order paid for the
+    #: overruns of those before them (a tick's model is not cut off inside one slice,
+    #: and the cost estimate lags the real cost on a loaded machine): on a loaded machine
+    #: the last four of 8 skipped 10-11.6 s of 11, against 4.5-5.7 s for the first four.
+    FLOOR = 1.0
 
     def __init__(self, clock: Callable[[], float] = time.perf_counter) -> None:
         self._clock = clock
@@ -118,8 +127,8 @@ class SharedBudget:
 
     def next(self, left: int) -> float:
         """The budget of the next twin [s], ``left`` twins still to tick (it included):
-        what is left of the pool over ``left``, at least :data:`FLOOR` of the pool over
-        the twins of the wake-up."""
+        what is left of the pool over ``left``, at least its equal share of the pool
+        (:data:`FLOOR` x the pool over the twins of the wake-up)."""
         share = (self.pool_s - self.spent_s) / max(left, 1)
         return max(share, self.FLOOR * self.pool_s / self._n)
 

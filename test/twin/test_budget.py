@@ -65,8 +65,11 @@ def test_a_twin_that_needs_less_leaves_its_time_to_the_twins_after_it():
     assert min(given[1:]) > 3.5 * MS  # nothing of their model time is skipped
 
 
-def test_an_exhausted_pool_still_gives_each_twin_a_tenth_of_its_equal_share():
+def test_a_twin_never_gets_less_than_its_equal_share_when_one_before_it_overran():
+    # pool 8 ms for 2 twins; the first's model overran to 12 ms (a preempted thread, a
+    # cost underestimated): the second still gets 4 ms, what a timer of its own gave it
     b = SharedBudget(clock=_Clock())
     b.start([0.4, 0.4], 0.01)
-    b.done(0.012)  # the first twin's model overran the whole pool (a preempted thread)
-    assert b.next(1) == pytest.approx(0.1 * 8 * MS / 2)
+    assert b.next(2) == pytest.approx(4 * MS)
+    b.done(0.012)
+    assert b.next(1) == pytest.approx(4 * MS)
