@@ -43,10 +43,6 @@ SLICE_STEPS = 2000
 #: Wall time one slice should take [s]: when the steps get dearer (a diverging model
 #: iterates more per step), the next slice has fewer steps, down to one.
 SLICE_TARGET_S = 0.02
-#: Weight of a measured cost above the estimate in its moving average (0.3 below it):
-#: on a loaded machine one slice preempted for 10 ms tripled the estimate, and the next
-#: ticks skipped what the twin could have simulated (docs/node.md, "Lag").
-COST_RISE_WEIGHT = 0.05
 #: Longest model time simulated on one held input [s]: when the next sample (or the
 #: tick) is further away, the twin skips ahead to this much before it (a gap in a bag,
 #: a driving clock that jumps; the inputs are STALE long before and no damage accrues).
@@ -475,10 +471,9 @@ class TwinRunner:
         self.counters.compute_s += spent
         self._win_model_s += interval_s
         self._win_compute_s += spent
-        if interval_s > 1e-4:  # slow to rise: one preempted slice is not the model's cost
+        if interval_s > 1e-4:
             cost = spent / interval_s
-            w = 0.3 if cost < self._cost else COST_RISE_WEIGHT
-            self._cost = cost if self._cost == 0.0 else (1 - w) * self._cost + w * cost
+            self._cost = cost if self._cost == 0.0 else 0.7 * self._cost + 0.3 * cost
         return self.stepper.status != "failed"
 
     def _advance(self, interval: float, speed: float, torque: float) -> None:

@@ -194,34 +194,3 @@ def test_snapshot_check_sees_every_non_finite_value_and_no_other():
             arrays[k][1] = bad
             assert not _finite(*arrays)
     assert not _finite(np.array([np.inf, -np.inf]), np.zeros(1), np.zeros(1))  # inf - inf
-
-
-def test_one_preempted_tick_does_not_make_the_next_ones_skip():
-    """The cost estimate rises slowly: a model at 0.5 s of work per model second with a
-    budget of 8 ms per 10 ms tick keeps up (5 ms); one tick preempted for 20 ms measures
-    (5 + 20) / 10 = 2.5. The estimate becomes 0.95 x 0.5 + 0.05 x 2.5 = 0.6 (a 6 ms
-    need: no skip); with the weight 0.3 of a falling cost it would have been
-    0.7 x 0.5 + 0.3 x 2.5 = 1.1, an 11 ms need, and the next tick would have skipped."""
-    clock = FakeClock()
-    st = FakeStepper(clock, cost_per_model_s=0.5)
-    r = TwinRunner(st, window_s=10.0, clock=clock)
-    r.push(SPEED, 0, 1.0)
-    r.push(TORQUE, 0, 1.0)
-    for k in range(1, 4):
-        r.advance_to(k * 10 * MS, budget_s=0.008)
-    assert r._cost == pytest.approx(0.5)
-    plain = st.advance
-
-    def preempted(interval, speed, torque):
-        plain(interval, speed, torque)
-        clock.now += 0.020
-
-    st.advance = preempted
-    r.advance_to(40 * MS, budget_s=0.008)
-    st.advance = plain
-    assert r._cost == pytest.approx(0.95 * 0.5 + 0.05 * 2.5)
-    for k in range(5, 9):
-        r.advance_to(k * 10 * MS, budget_s=0.008)
-    assert r.counters.skips == 0 and r.counters.lag_s == 0.0
-    # and it falls back quickly: 0.6 -> 0.7 x 0.6 + 0.3 x 0.5 = 0.57, ... four ticks
-    assert r._cost == pytest.approx(0.5 + 0.1 * 0.7**4)
