@@ -8,7 +8,8 @@ to simulate exceeds it (:meth:`planetary_twin.twin.runner.TwinRunner.advance_to`
 Twins ticked one after another in one wake-up (:class:`SharedBudget`, the fleet host's
 shared tick): they pool their budgets. At the wake-up the pool is the sum of the twins'
 entitlements (each ``max_compute_fraction / n`` of the thread, ``n`` the twins of the
-process) times the wall time since the group's previous wake-up (bounded as above):
+process) times the wall time since the group's previous wake-up (at least one
+period, at most :data:`MAX_SHARED_WINDOW_PERIODS`):
 with the defaults, the model may compute for 0.8 of the process's wall time, as a twin
 alone for 0.8 of its own. Each twin in turn gets what is left of the pool (the model
 time of the twins before it in this wake-up taken off) divided by the twins still to
@@ -34,6 +35,13 @@ from collections.abc import Callable, Sequence
 #: Longest wall time a tick's budget counts since the previous tick [s] (a twin that
 #: was starved for seconds does not get seconds at once).
 MAX_WINDOW_S = 0.5
+#: Longest wall time a shared wake-up's pool counts since the previous one, in output
+#: periods [-]. Without a bound tighter than 0.5 s, a process that cannot keep up ran
+#: away: each wake-up that overran (the model dearer than its measured cost, and the
+#: rest of the ticks on top) brought the next a larger pool and took longer still, and
+#: 16 twins published mesh_forces at 3.5 Hz; bounded, the ticks keep coming and what
+#: the process cannot simulate is skipped, as it would be anyway.
+MAX_SHARED_WINDOW_PERIODS = 2.0
 
 
 def budget_window(since_s: float | None, period_s: float) -> float:
@@ -121,7 +129,8 @@ class SharedBudget:
         since = None if self._last_start is None else now - self._last_start
         self._last_start = now
         self._n = max(len(entitlements), 1)
-        self.pool_s = sum(entitlements) * budget_window(since, period_s)
+        window = min(budget_window(since, period_s), MAX_SHARED_WINDOW_PERIODS * period_s)
+        self.pool_s = sum(entitlements) * window
         self.spent_s = 0.0
         return self.pool_s
 

@@ -40,13 +40,15 @@ def _run(budget: SharedBudget, need_s, fraction=0.8, period=0.01):
     return given
 
 
-def test_the_pool_is_the_process_budget_and_a_late_wake_up_brings_more():
+def test_the_pool_is_the_process_budget_and_a_late_wake_up_brings_two_periods_at_most():
     clock = _Clock()
     b = SharedBudget(clock=clock)
     # 4 twins of a process of 5 (one on sim time with its own timer): 4 x 0.8 / 5
     assert b.start([0.8 / 5] * 4, 0.01) == pytest.approx(0.64 * 10 * MS)  # first: a period
-    clock.t += 0.03  # the next wake-up 30 ms later (the thread was busy)
-    assert b.start([0.8 / 5] * 4, 0.01) == pytest.approx(0.64 * 30 * MS)
+    clock.t += 0.015  # the next wake-up 15 ms later (the thread was busy): 15 ms of pool
+    assert b.start([0.8 / 5] * 4, 0.01) == pytest.approx(0.64 * 15 * MS)
+    clock.t += 0.03  # 30 ms later: two periods, not 30 ms (a pool that grows with the
+    assert b.start([0.8 / 5] * 4, 0.01) == pytest.approx(0.64 * 20 * MS)  # lateness ran away)
 
 
 def test_identical_twins_that_need_more_than_the_pool_get_equal_parts():
