@@ -6,8 +6,9 @@ for cold caches (the same pipeline tick: 134-236 us back to back, 772-939 us whe
 ticks are 10 ms apart; README, "Why a periodic node costs more here than its work").
 :class:`SharedTick` gives the wall-clock twins of a process one timer per output period
 (in a fleet of default twins: one timer), created on the first twin of the group, whose
-callback ticks every twin of the group in a fixed order (the order of the namespaces)
-with the one clock reading taken at the wake-up. Each twin's tick is its own
+callback ticks every twin of the group with the one clock reading taken at the
+wake-up, in the order of the namespaces turned by one at each wake-up (the pool below
+favours the twins ticked last; turning the order shares that out). Each twin's tick is its own
 (:meth:`planetary_twin.ros.node.TwinNode.tick`): the same inputs taken, the same
 messages, stamps, recording and diagnostics as with its own timer; a tick that raises
 takes that twin out alone (its ``on_error``), the others of the wake-up go on.
@@ -109,6 +110,10 @@ class SharedTick:
         now_ns = group.owner.get_clock().now().nanoseconds
         budget = group.budget
         budget.start([t.compute_fraction * self._entitled[t] for t in twins], group.period_s)
+        # the first twin of a wake-up turns: what a twin leaves of the pool goes to the
+        # twins after it, so a fixed order would favour the last ones every time
+        first = self.wakeups % len(twins)
+        twins = twins[first:] + twins[:first]
         left = len(twins)
         for twin in twins:
             if not self._skip(twin):  # (one taken out during this wake-up: not ticked)

@@ -202,9 +202,9 @@ def _spin(host, until, deadline):
 
 def test_a_twin_that_fails_while_running_is_taken_out_alone():
     """In one process (FleetHost, no subprocess): both twins ticked by one shared timer
-    (on /a, the first); /a's tick raises; /a publishes a last ERROR diagnostic and is
-    taken out, /b goes on ticking, on a shared timer of its own now, and follows a
-    change of its output rate."""
+    (on /a, the first), the first of each wake-up turning; /a's tick raises; /a
+    publishes a last ERROR diagnostic and is taken out, /b goes on ticking, on a shared
+    timer of its own now, and follows a change of its output rate."""
     from rclpy.parameter import Parameter
 
     from planetary_twin.ros.fleet_host import FleetHost
@@ -221,6 +221,16 @@ def test_a_twin_that_fails_while_running_is_taken_out_alone():
         assert _spin(
             host, lambda: min(a.published["diagnostics"], b.published["diagnostics"]) > 0, deadline
         ), "the shared timer did not tick both twins"
+        # each wake-up ticks both, the first of them turning (a fixed order would give
+        # the last twin what the first leaves of the pooled budget every time)
+        order: list = []
+        for twin in (a, b):
+            twin.tick = lambda *args, _t=twin, _tick=twin.tick: (order.append(_t), _tick(*args))
+        assert _spin(host, lambda: len(order) >= 8, deadline)
+        wakeups = [order[i : i + 2] for i in range(0, 8, 2)]
+        assert all(set(w) == {a, b} for w in wakeups), wakeups
+        assert all(x[0] is not y[0] for x, y in zip(wakeups, wakeups[1:])), wakeups
+        del a.tick, b.tick
 
         def boom(*_args, **_kwargs):
             raise RuntimeError("boom")
