@@ -13,6 +13,8 @@
     excited_steps_per_mesh_period: 32.0
     # Fox-Goodwin (Newmark beta = 1/12) steps per period of the highest mode, used where they are fewer than excited_steps_per_mesh_period gives (high speeds: from about 2370 rpm on the default gearbox); 0 = off (generalized-alpha everywhere), else at least 3.5 (stability)
     fox_goodwin_steps_per_mode_period: 4.5
+    # Least time steps per mesh period where the mesh harmonics are far below the highest modes (f_max / f_mesh >= 48: below about 350 rpm on the default gearbox), rising to 24 at f_max / f_mesh = 36; 0 = 24 everywhere (the studies' steps), else at least 4
+    low_speed_steps_per_mesh_period: 16.0
     # Speed of the input member (sun, or carrier for input_member: carrier); type input_speed_type (std_msgs/Float64 [rad/s] by default)
     input_speed_topic: "input_speed"
     # Torque on the input member (sun, or carrier for input_member: carrier); type input_torque_type (std_msgs/Float64 [N·m] by default)

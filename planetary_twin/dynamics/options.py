@@ -40,6 +40,8 @@ FOX_GOODWIN_BETA = 1.0 / 12.0  # Newmark's β of the Fox-Goodwin step (γ = 1/2)
 # Fox-Goodwin is stable for ω dt < √6, i.e. more than 2π/√6 = 2.57 steps per period of
 # a mode; 3.5 leaves a factor 1.86 on the stiffness (mesh stiffness above its mean)
 MIN_FOX_GOODWIN_STEPS_PER_MODE_PERIOD = 3.5
+#: Least ``low_speed_steps_per_mesh_period`` other than 0 (off) [-].
+MIN_LOW_SPEED_STEPS_PER_MESH_PERIOD = 4
 
 
 def _number(value: object) -> bool:
@@ -156,10 +158,11 @@ class StepControl:
                 f"speed_quantum must be in [0, {MAX_SPEED_QUANTUM:g}] (0: exact), got {sq!r}"
             )
         low = self.low_speed_steps_per_mesh_period
-        if not (_number(low) and (low == 0 or 4 <= low <= spm)):
+        if not (_number(low) and (low == 0 or MIN_LOW_SPEED_STEPS_PER_MESH_PERIOD <= low <= spm)):
             raise ValueError(
-                "low_speed_steps_per_mesh_period must be 0 (off) or a number from 4 to "
-                f"steps_per_mesh_period ({spm}), got {low!r}"
+                "low_speed_steps_per_mesh_period must be 0 (off) or a number from "
+                f"{MIN_LOW_SPEED_STEPS_PER_MESH_PERIOD} to steps_per_mesh_period ({spm}), "
+                f"got {low!r}"
             )
         fg = self.fox_goodwin_steps_per_mode_period
         if not (

@@ -701,6 +701,7 @@ def _settings(v: dict) -> PipelineSettings:
         diagnostics_period_s=v["diagnostics_period_s"],
         excited_steps_per_mesh_period=v["excited_steps_per_mesh_period"],
         fox_goodwin_steps_per_mode_period=v["fox_goodwin_steps_per_mode_period"],
+        low_speed_steps_per_mesh_period=v["low_speed_steps_per_mesh_period"],
         speed_format=params.input_format(v, SPEED),
         torque_format=params.input_format(v, TORQUE),
         use_receive_time=v["use_receive_time"],

@@ -20,12 +20,16 @@ from planetary_twin.bag.input_decoder import (
     InputFormat,
     InputFormatError,
 )
-from planetary_twin.dynamics.options import MIN_FOX_GOODWIN_STEPS_PER_MODE_PERIOD
+from planetary_twin.dynamics.options import (
+    MIN_FOX_GOODWIN_STEPS_PER_MODE_PERIOD,
+    MIN_LOW_SPEED_STEPS_PER_MESH_PERIOD,
+)
 from planetary_twin.twin.inputs import DEFAULT_LIMITS
 from planetary_twin.twin.messages import OUTPUT_TOPICS
 from planetary_twin.twin.pipeline import (
     TWIN_EXCITED_STEPS_PER_MESH_PERIOD,
     TWIN_FOX_GOODWIN_STEPS_PER_MODE_PERIOD,
+    TWIN_LOW_SPEED_STEPS_PER_MESH_PERIOD,
 )
 
 GEOMETRIES = ("constant", "varying")
@@ -86,6 +90,16 @@ PARAMETERS = (
         "(stability)",
         0.0,
         64.0,
+        read_only=True,
+    ),
+    Param(
+        "low_speed_steps_per_mesh_period",
+        TWIN_LOW_SPEED_STEPS_PER_MESH_PERIOD,
+        "Least time steps per mesh period where the mesh harmonics are far below the highest "
+        "modes (f_max / f_mesh >= 48: below about 350 rpm on the default gearbox), rising to "
+        "24 at f_max / f_mesh = 36; 0 = 24 everywhere (the studies' steps), else at least 4",
+        0.0,
+        24.0,
         read_only=True,
     ),
     Param(
@@ -511,6 +525,12 @@ def check(values: Mapping[str, Any]) -> str:
         return (
             f"fox_goodwin_steps_per_mode_period must be 0 (off) or at least "
             f"{MIN_FOX_GOODWIN_STEPS_PER_MODE_PERIOD:g} (stability), not {fg:g}"
+        )
+    low = values["low_speed_steps_per_mesh_period"]
+    if 0 < low < MIN_LOW_SPEED_STEPS_PER_MESH_PERIOD:
+        return (
+            f"low_speed_steps_per_mesh_period must be 0 (off) or at least "
+            f"{MIN_LOW_SPEED_STEPS_PER_MESH_PERIOD:g}, not {low:g}"
         )
     if values["geometry"] not in GEOMETRIES:
         return f"geometry must be one of {', '.join(GEOMETRIES)}, not {values['geometry']!r}"

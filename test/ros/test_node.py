@@ -246,6 +246,14 @@ def test_bad_start_up_parameters_are_refused():
         assert "fox_goodwin_steps_per_mode_period must be 0 (off) or at least 3.5" in str(
             err.value
         )
+        with pytest.raises(ValueError) as err:  # in the range, but below the least floor
+            TwinNode(
+                context=context,
+                parameter_overrides=[Parameter("low_speed_steps_per_mesh_period", value=2.0)],
+            )
+        assert "low_speed_steps_per_mesh_period must be 0 (off) or at least 4, not 2" in str(
+            err.value
+        )
         with pytest.raises((ValueError, InvalidParameterValueException), match="nonexistent"):
             TwinNode(
                 context=context,
@@ -334,13 +342,19 @@ def test_input_limits_follow_the_rated_duty_at_their_defaults():
         assert plain.pipeline.monitors[TORQUE].max_value == 5000.0
         # the step scheme's parameter reaches the stepper: the twin's 4.5 by default
         assert plain.runner.stepper.stepping.fox_goodwin_steps_per_mode_period == 4.5
+        # and the low-speed floor: 16 steps per mesh period at 300 rpm (h = 56), 24 off
+        low_dt = plain.runner.stepper.time_step(300 * math.pi / 30)
         plain.close()
         plain.destroy_node()
         off = TwinNode(
             context=context,
-            parameter_overrides=[Parameter("fox_goodwin_steps_per_mode_period", value=0.0)],
+            parameter_overrides=[
+                Parameter("fox_goodwin_steps_per_mode_period", value=0.0),
+                Parameter("low_speed_steps_per_mesh_period", value=0.0),
+            ],
         )
         assert off.runner.stepper.stepping.fox_goodwin_steps_per_mode_period == 0.0
+        assert low_dt / off.runner.stepper.time_step(300 * math.pi / 30) == pytest.approx(1.5)
         off.close()
         off.destroy_node()
     finally:
