@@ -163,6 +163,9 @@ def main(argv=None) -> int:
         help="pin this process and the replays to this CPU (os.sched_setaffinity)",
     )
     args = ap.parse_args(argv)
+    if args.baseline_root and not (args.baseline_root / "planetary_twin").is_dir():
+        # (without the package there, the baseline would import this tree's: no baseline)
+        ap.error(f"--baseline-root {args.baseline_root}: no planetary_twin package there")
     if args.cpu is not None:
         os.sched_setaffinity(0, {args.cpu})
     from planetary_twin.model.config import load_config
