@@ -30,10 +30,27 @@ import argparse
 import itertools
 import math
 import sys
+from collections.abc import Callable
 
 #: Ticks with outputs the ``io`` stand-in lets its real pipeline run (3 s at 100 Hz,
 #: three diagnostics reports among them).
 CAPTURE_TICKS = 300
+
+
+def _spin(node, before_destroy: Callable[[], object] = lambda: None) -> None:
+    """Spin ``node`` on the twins' executor until shutdown; then clean up and destroy it."""
+    import rclpy
+
+    from planetary_twin.ros.executor import make_executor, spin_until_shutdown
+
+    executor = make_executor(node.context)
+    executor.add_node(node)
+    try:
+        spin_until_shutdown(executor, node.context)
+    finally:
+        before_destroy()
+        node.destroy_node()
+        rclpy.try_shutdown()
 
 
 def captured_outputs(rpm: float, torque: float, ticks: int = CAPTURE_TICKS) -> list:
@@ -60,7 +77,6 @@ def serve_io(argv: list[str]) -> None:
     """The twin node, its pipeline replaced by its own captured outputs after a while."""
     import rclpy
 
-    from planetary_twin.ros.executor import make_executor, spin_until_shutdown
     from planetary_twin.ros.node import TwinNode
 
     rclpy.init(args=argv)
@@ -85,14 +101,7 @@ def serve_io(argv: list[str]) -> None:
         return True if cycle is not None else real_input(*args, **kwargs)
 
     pipeline.tick, pipeline.on_input = tick, on_input
-    executor = make_executor(node.context)
-    executor.add_node(node)
-    try:
-        spin_until_shutdown(executor, node.context)
-    finally:
-        node.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    _spin(node, node.close)
 
 
 def serve_bare(argv: list[str], rpm: float, torque: float) -> None:
@@ -101,7 +110,6 @@ def serve_bare(argv: list[str], rpm: float, torque: float) -> None:
     from std_msgs.msg import Float64
 
     from planetary_twin.ros.batched_inputs import BatchedInput
-    from planetary_twin.ros.executor import make_executor, spin_until_shutdown
     from planetary_twin.ros.node import OUTPUT_QOS, message_class
     from planetary_twin.twin.messages import OUTPUT_TOPICS
     from planetary_twin.twin.pipeline import OUTPUT_TYPES
@@ -126,33 +134,17 @@ def serve_bare(argv: list[str], rpm: float, torque: float) -> None:
             pubs[key].publish(data)
 
     node.create_timer(0.01, on_tick)
-    executor = make_executor(node.context)
-    executor.add_node(node)
-    try:
-        spin_until_shutdown(executor, node.context)
-    finally:
-        for reader in readers:
-            reader.destroy()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    _spin(node, lambda: [reader.destroy() for reader in readers])
 
 
 def serve_timer(argv: list[str]) -> None:
     """An rclpy node whose only entity is a 100 Hz timer that does nothing."""
     import rclpy
 
-    from planetary_twin.ros.executor import make_executor, spin_until_shutdown
-
     rclpy.init(args=argv)
     node = rclpy.create_node("planetary_twin_timer")
     node.create_timer(0.01, lambda: None)
-    executor = make_executor(node.context)
-    executor.add_node(node)
-    try:
-        spin_until_shutdown(executor, node.context)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    _spin(node)
 
 
 def serve_sleep() -> None:
