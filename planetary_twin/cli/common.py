@@ -289,6 +289,19 @@ def dask_options(
     where.add_argument("--scheduler", metavar="ADDRESS", help=scheduler)
 
 
+def off_or_bounded(key: str, low: float, high: float) -> Callable[[str], float]:
+    """An argparse ``type``: 0 (off) or a finite number in ``[low, high]``."""
+
+    def conv(text: str) -> float:
+        v = number(text, key)
+        if v != 0 and not low <= v <= high:
+            raise UsageError(key, f"{text} is neither 0 (off) nor in [{low:g}, {high:g}]")
+        return v
+
+    conv.__name__ = "number"
+    return argtype(conv)
+
+
 def bounded(key: str, low: float, high: float, unit: str) -> Callable[[str], float]:
     """An argparse ``type``: a finite number in ``[low, high]`` (``unit`` in the message)."""
 
@@ -328,6 +341,7 @@ def replay_options(p: Any) -> None:
             default=default,
             help=f"{what}, {unit} in [{lo:g}, {hi:g}] (default {default:g})",
         )
+    step_options(p, defaults)
     g = bag_input_options(p)
     g.add_argument(
         "--receive-time",
@@ -350,6 +364,47 @@ def replay_options(p: Any) -> None:
         default=defaults.input_loss_warn,
         help="share of an input's samples lost in a diagnostics period above which inputs "
         f"is WARN (default {defaults.input_loss_warn:g}, the node's input_loss_warn)",
+    )
+
+
+def step_options(p: Any, defaults: Any) -> None:
+    """The twin's step settings, as the node's parameters of the same names (a replay of
+    a node run with other values must be given them to give the node's bytes)."""
+    from planetary_twin.dynamics.options import (
+        MIN_FOX_GOODWIN_STEPS_PER_MODE_PERIOD,
+        MIN_LOW_SPEED_STEPS_PER_MESH_PERIOD,
+    )
+
+    g = p.add_argument_group("the twin's steps (the node's parameters of the same names)")
+    g.add_argument(
+        "--excited-steps-per-mesh-period",
+        type=bounded("--excited-steps-per-mesh-period", 24.0, 192.0, "steps"),
+        metavar="S",
+        default=defaults.excited_steps_per_mesh_period,
+        help="steps per mesh period where the mesh excites the highest modes, in [24, 192] "
+        f"(default {defaults.excited_steps_per_mesh_period:g}; 96: the studies' accuracy)",
+    )
+    g.add_argument(
+        "--fox-goodwin-steps-per-mode-period",
+        type=off_or_bounded(
+            "--fox-goodwin-steps-per-mode-period", MIN_FOX_GOODWIN_STEPS_PER_MODE_PERIOD, 64.0
+        ),
+        metavar="Q",
+        default=defaults.fox_goodwin_steps_per_mode_period,
+        help="Fox-Goodwin steps per period of the highest mode where they are fewer, 0 (off) "
+        f"or in [{MIN_FOX_GOODWIN_STEPS_PER_MODE_PERIOD:g}, 64] "
+        f"(default {defaults.fox_goodwin_steps_per_mode_period:g})",
+    )
+    g.add_argument(
+        "--low-speed-steps-per-mesh-period",
+        type=off_or_bounded(
+            "--low-speed-steps-per-mesh-period", MIN_LOW_SPEED_STEPS_PER_MESH_PERIOD, 24.0
+        ),
+        metavar="S",
+        default=defaults.low_speed_steps_per_mesh_period,
+        help="least steps per mesh period at low speed (f_max / f_mesh >= 48), 0 (24 "
+        f"everywhere) or in [{MIN_LOW_SPEED_STEPS_PER_MESH_PERIOD:g}, 24] "
+        f"(default {defaults.low_speed_steps_per_mesh_period:g})",
     )
 
 
@@ -413,6 +468,9 @@ def pipeline_settings(args: argparse.Namespace) -> Any:
         speed_rate_hz=args.speed_rate,
         torque_rate_hz=args.torque_rate,
         input_loss_warn=args.input_loss_warn,
+        excited_steps_per_mesh_period=args.excited_steps_per_mesh_period,
+        fox_goodwin_steps_per_mode_period=args.fox_goodwin_steps_per_mode_period,
+        low_speed_steps_per_mesh_period=args.low_speed_steps_per_mesh_period,
     )
 
 

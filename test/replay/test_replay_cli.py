@@ -269,6 +269,9 @@ def test_a_bag_shorter_than_a_window_gives_strict_json(tmp_path, capsys):
         ("--vibration-block", "inf"),
         ("--vibration-measured-type", "wav"),
         ("--vibration-noise-floor", "nan"),
+        ("--excited-steps-per-mesh-period", "8"),
+        ("--fox-goodwin-steps-per-mode-period", "3"),
+        ("--low-speed-steps-per-mesh-period", "2"),
     ],
 )
 def test_bad_ranges_are_one_line_naming_the_option(option, value, bag, capsys):
@@ -279,6 +282,21 @@ def test_bad_ranges_are_one_line_naming_the_option(option, value, bag, capsys):
     assert exc.value.code == 2 and err.count("\n") == 1 and err.startswith(f"error: {option}")
     with pytest.raises(ValueError, match="outside"):
         replay_bag(bag, settings=PipelineSettings(output_rate_hz=2000.0))
+
+
+def test_the_step_options_reach_the_twin_as_the_node_parameters_do(tmp_path, capsys):
+    """--low-speed-steps-per-mesh-period 0 replays with 24 steps per mesh period where the
+    twin takes 16 (a node run with low_speed_steps_per_mesh_period:=0): the summary is
+    the settings' own, and the two step sizes agree within the documented 0.45 %."""
+    slow = write_bag(tmp_path / "slow", "rosbag2-mcap", _samples(61, speed=20.0))  # 191 rpm
+    rc, out, _ = _run(capsys, slow, "--low-speed-steps-per-mesh-period", "0")
+    assert rc == 0
+    cli = json.loads(out)
+    off = replay_bag(slow, settings=PipelineSettings(low_speed_steps_per_mesh_period=0.0))
+    on = replay_bag(slow)  # the twin's 16
+    assert cli["max_dlr"] == off["max_dlr"] and cli["kgamma"] == off["kgamma"]
+    assert on["max_dlr"] != off["max_dlr"]  # other steps
+    assert on["max_dlr"] == pytest.approx(off["max_dlr"], rel=4.5e-3)
 
 
 def test_input_errors_exit_2(bag, tmp_path, capsys):
