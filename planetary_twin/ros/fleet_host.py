@@ -34,6 +34,10 @@ import sys
 import time
 from collections.abc import Sequence
 
+#: max_compute_fraction at or above which a twin in a fleet process is warned about: the
+#: models would take all the time between wake-ups and the ticks' other work comes on
+#: top, so each wake-up starts later than the last (docs/node.md, "Lag").
+RUNAWAY_COMPUTE_FRACTION = 0.95
 #: How long the supervisor waits for its processes after forwarding a signal [s];
 #: then SIGKILL (a process that ignores SIGINT for that long is hung).
 STOP_TIMEOUT_S = 10.0
@@ -136,6 +140,13 @@ class FleetHost:
                 continue
             twin.on_error = self._on_error
             self.twins[ns] = twin
+            if twin.compute_fraction >= RUNAWAY_COMPUTE_FRACTION and len(namespaces) > 1:
+                self.log.warning(
+                    f"{ns}/{NODE_NAME}: max_compute_fraction {twin.compute_fraction:g} leaves "
+                    "no time for the ticks' own work in a fleet process: the wake-ups fall "
+                    "behind (16 twins at 1.0 published at 1.9 Hz); keep it below "
+                    f"{RUNAWAY_COMPUTE_FRACTION:g} (default 0.8)"
+                )
         self.shared_tick = SharedTick(skip=lambda twin: twin in self._retiring)
         self._regroup = False
         for twin in self.twins.values():

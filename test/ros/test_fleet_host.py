@@ -262,14 +262,18 @@ def test_a_twin_that_fails_while_running_is_taken_out_alone():
         remove_new_shm(before)
 
 
-def test_twins_on_sim_time_keep_their_own_timers_in_a_shared_process(tmp_path):
+def test_twins_on_sim_time_keep_their_own_timers_in_a_shared_process(tmp_path, capfd):
     """/wall on the wall clock is ticked by the shared timer; /sim, on sim time (a
     parameter file keyed by its name), keeps its own timer on its /clock and its 1/n
-    share of the thread."""
+    share of the thread. /wall's max_compute_fraction 1.0 is warned about (a fleet
+    process at 1.0 falls behind), /sim's default is not."""
     from planetary_twin.ros.fleet_host import FleetHost
 
     params = tmp_path / "sim.yaml"
-    params.write_text("/sim/planetary_twin:\n  ros__parameters:\n    use_sim_time: true\n")
+    params.write_text(
+        "/sim/planetary_twin:\n  ros__parameters:\n    use_sim_time: true\n"
+        "/wall/planetary_twin:\n  ros__parameters:\n    max_compute_fraction: 1.0\n"
+    )
     before = shm_segments()
     context = rclpy.Context()
     rclpy.init(
@@ -285,6 +289,12 @@ def test_twins_on_sim_time_keep_their_own_timers_in_a_shared_process(tmp_path):
         assert host.shared_tick.groups == [(0.01, [wall])]
         assert wall._timer is None and sim._timer is not None
         assert sim.compute_share == 0.5
+        warned = [
+            line
+            for line in capfd.readouterr().err.splitlines()
+            if "max_compute_fraction 1 leaves" in line
+        ]
+        assert len(warned) == 1 and "/wall/planetary_twin" in warned[0], warned
         assert _spin(host, lambda: wall.published["diagnostics"] > 0, time.monotonic() + 30)
         assert sim.published["diagnostics"] == 0  # no /clock: its timer never fires
     finally:
