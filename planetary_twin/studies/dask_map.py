@@ -392,7 +392,10 @@ class Engine:
                     try:
                         self._cluster.close()
                     except Exception:  # pragma: no cover - best effort at shutdown
-                        pass
+                        # distributed asserts on a worker still starting (Status.init)
+                        # once the others are closed (seen after Ctrl-C); its atexit hook
+                        # would close the cluster again and print that traceback
+                        self._cluster.shutdown_on_close = False
                     self._cluster = None
                 if self._tmp is not None:
                     shutil.rmtree(self._tmp, ignore_errors=True)
