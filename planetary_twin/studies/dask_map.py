@@ -16,6 +16,7 @@ function of an installed package).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import shutil
@@ -162,6 +163,17 @@ def _probe() -> str:
     return __version__
 
 
+#: Longest wait for closing a cluster interrupted while it started [s].
+STARTUP_CLOSE_TIMEOUT_S = 10.0
+
+
+def _clusters() -> list:
+    """The clusters distributed knows in this process (its atexit hook closes them)."""
+    from distributed.deploy.spec import SpecCluster
+
+    return list(getattr(SpecCluster, "_instances", ()))
+
+
 class Engine:
     """A Dask distributed client: an embedded LocalCluster or an existing scheduler.
 
@@ -232,12 +244,18 @@ class Engine:
             if not (isinstance(n, int) and n >= 1):
                 raise EngineError("--workers", f"must be an integer >= 1, got {workers!r}")
             self._tmp = tempfile.mkdtemp(prefix="planetary-twin-dask-")
+            before = set(_clusters())
             try:
                 self._cluster = _local_cluster(n, self._tmp)
                 self.client = Client(self._cluster)
             except BaseException:  # Ctrl-C or a failure while starting: leave nothing
-                if self._cluster is not None:
-                    self._cluster.close()
+                # a cluster interrupted in its constructor is not ours yet, but distributed
+                # holds it: close it here, and not again in distributed's atexit hook,
+                # which asserts on a worker still starting (Status.init) and prints that
+                for cluster in [c for c in _clusters() if c not in before]:
+                    cluster.shutdown_on_close = False
+                    with contextlib.suppress(BaseException):
+                        cluster.close(timeout=STARTUP_CLOSE_TIMEOUT_S)
                 shutil.rmtree(self._tmp, ignore_errors=True)
                 raise
         self.startup_s = time.perf_counter() - t0

@@ -345,12 +345,19 @@ def test_ctrl_c_stops_the_workers_and_exits_130(tmp_path):
         deadline = time.monotonic() + 60
         children: list = []
 
+        def alive(read):  # a child that just ended (a zombie until reaped) reads as None
+            try:
+                return read()
+            except psutil.Error:
+                return None
+
         def workers() -> list:
-            return [c for c in children if "spawn_main" in " ".join(c.cmdline())]
+            return [c for c in children if "spawn_main" in " ".join(alive(c.cmdline) or [])]
 
         def busy() -> bool:  # the workers past their imports (~0.5 s of CPU idle), sampling
             w = workers()
-            return len(w) == 2 and all(c.cpu_times().user > 1.5 for c in w)
+            times = [alive(c.cpu_times) for c in w]
+            return len(w) == 2 and all(t is not None and t.user > 1.5 for t in times)
 
         while time.monotonic() < deadline and not busy():
             time.sleep(0.2)
