@@ -569,7 +569,7 @@ class TwinNode(Node):
             self.batcher.drain(now_ns, wall_clock=not sim)
         self._take_accelerometer(now_ns, wall_clock=not sim)
         wall = time.perf_counter()
-        period = 1.0 / self._values["output_rate_hz"]
+        period = self.output_period_s
         since = None if self._last_tick_wall is None else wall - self._last_tick_wall
         self._last_tick_wall = wall
         budget = None

@@ -60,7 +60,8 @@ class SharedTick:
     def __init__(self, skip: Callable[[Any], bool] | None = None) -> None:
         self._skip = skip or (lambda _twin: False)
         self._groups: list[_Group] = []
-        self._entitled: dict = {}
+        #: Each twin's share of the process's thread, 1 / n for its n twins.
+        self._share = 1.0
         #: Wake-ups of the shared timers so far (all groups).
         self.wakeups = 0
 
@@ -69,7 +70,7 @@ class SharedTick:
         """Each group's output period [s] and twins in tick order (for callers, tests)."""
         return [(g.period_s, list(g.twins)) for g in self._groups]
 
-    def arrange(self, twins: Sequence, process_twins: int | None = None) -> None:
+    def arrange(self, twins: Sequence) -> None:
         """(Re)build the groups from ``twins`` (in tick order).
 
         Parameters
@@ -78,24 +79,21 @@ class SharedTick:
             The running twins of the process. Those on the wall clock are grouped by
             output period and handed over to the shared timers; those on sim time keep
             their own timers.
-        process_twins : int, optional
-            The twins of the process, n of the entitlements (default ``len(twins)``).
 
         Call it again when the twins change (one taken out) or a twin's output rate
         changes (its ``on_period_change``); outside a timer callback of the groups.
         """
         self.close()
-        n = max(process_twins or len(twins), 1)
+        self._share = 1.0 / max(len(twins), 1)
         by_period: dict[float, _Group] = {}
         for twin in twins:
             if twin.uses_sim_time:
-                twin.compute_share = 1.0 / n
+                twin.compute_share = self._share
                 continue
             twin.hand_over_tick()
             period = twin.output_period_s
             group = by_period.setdefault(period, _Group(period, []))
             group.twins.append(twin)
-        self._entitled = {twin: 1.0 / n for twin in twins}
         for group in by_period.values():
             owner = group.owner = group.twins[0]
             group.timer = owner.create_timer(group.period_s, lambda g=group: self._tick(g))
@@ -109,7 +107,7 @@ class SharedTick:
             return
         now_ns = group.owner.get_clock().now().nanoseconds
         budget = group.budget
-        budget.start([t.compute_fraction * self._entitled[t] for t in twins], group.period_s)
+        budget.start([t.compute_fraction * self._share for t in twins], group.period_s)
         # the first twin of a wake-up turns: what a twin leaves of the pool goes to the
         # twins after it, so a fixed order would favour the last ones every time
         first = self.wakeups % len(twins)
